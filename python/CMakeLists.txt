@@ -1,0 +1,13 @@
+# The one extension module omnipolar._core: one bind file per C++ module.
+find_package(Python 3.11 REQUIRED COMPONENTS Interpreter Development.Module)
+execute_process(
+  COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
+  OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE nanobind_ROOT)
+find_package(nanobind CONFIG REQUIRED)
+
+nanobind_add_module(_core NB_STATIC
+  module.cc
+  arrays.cc
+  bind_geometry.cc)
+target_link_libraries(_core PRIVATE omnipolar::geometry)
+install(TARGETS _core LIBRARY DESTINATION omnipolar COMPONENT python)
