@@ -13,7 +13,13 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 
 option(BUILD_TESTING "Build the C++ tests (GoogleTest)" OFF)
-option(OMNIPOLAR_PYTHON "Build the Python extension module omnipolar._core" ${SKBUILD})
+# scikit-build-core sets SKBUILD; a plain CMake build makes the C++ libraries only.
+if(DEFINED SKBUILD)
+  set(python_default ON)
+else()
+  set(python_default OFF)
+endif()
+option(OMNIPOLAR_PYTHON "Build the Python extension module omnipolar._core" ${python_default})
 
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 include(OmnipolarHelpers)

@@ -162,6 +162,38 @@ RowMatrixX3d Camera::Bearing(const Eigen::Ref<const RowMatrixX2d>& u) const {
   });
 }
 
+RowMatrixX2d Camera::RimPixels(int samples) const {
+  double radius = rim_radius_;
+  if (model_ == ModelId::kElliptic) radius = std::min(radius, params_[1]);
+  if (radius == kNoRim || model_ == ModelId::kUnified || samples < 1) return RowMatrixX2d(0, 2);
+  // Height of the mirror at that radius, from each quadric.
+  double z = 0.0;
+  const double r2 = radius * radius;
+  switch (model_) {
+    case ModelId::kHyperbolic:
+      z = params_[0] * std::sqrt(1.0 + r2 / (params_[1] * params_[1])) -
+          std::hypot(params_[0], params_[1]);
+      break;
+    case ModelId::kElliptic:
+      z = params_[0] * std::sqrt(std::max(0.0, 1.0 - r2 / (params_[1] * params_[1]))) -
+          std::sqrt(params_[0] * params_[0] - params_[1] * params_[1]);
+      break;
+    default:
+      z = r2 / (2.0 * params_[0]) - params_[0] / 2.0;
+  }
+  RowMatrixX2d out(samples, 2);
+  for (int k = 0; k < samples; ++k) {
+    const double phi = 2.0 * M_PI * k / samples;
+    Eigen::Vector2d u;
+    if (PixelFromMirror(Eigen::Vector3d(radius * std::cos(phi), radius * std::sin(phi), z), &u)) {
+      out.row(k) = u.transpose();
+    } else {
+      out.row(k).setConstant(kNaN);
+    }
+  }
+  return out;
+}
+
 Eigen::Matrix3d Camera::PlaneConic(const Eigen::Vector3d& n) const {
   const Eigen::Matrix3d A_ray = VisitModel(model_, [&](auto model) -> Eigen::Matrix3d {
     using Model = decltype(model);

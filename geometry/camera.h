@@ -50,6 +50,11 @@ class Camera {
   RowMatrixX3d Backproject(const Eigen::Ref<const RowMatrixX2d>& u) const;
   RowMatrixX3d Bearing(const Eigen::Ref<const RowMatrixX2d>& u) const;
 
+  // The mirror rim as `samples` pixels round the circle (frame-F radius rim_radius on the
+  // mirror; for the elliptic mirror without a rim, the edge of its half). Empty when the mirror
+  // has no edge (unbounded, or the sphere model).
+  RowMatrixX2d RimPixels(int samples = 360) const;
+
   // The image conic (pixels) of the plane through F with normal n, unscaled: the points whose
   // mirror point lies on the plane, on either sheet of the quadric.
   Eigen::Matrix3d PlaneConic(const Eigen::Vector3d& n) const;

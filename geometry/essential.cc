@@ -1,5 +1,6 @@
 #include "geometry/essential.h"
 
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 #include <sstream>
@@ -96,6 +97,33 @@ std::array<Motion, 4> DecomposeEssential(const Eigen::Matrix3d& E) {
   const Eigen::Matrix3d Ra = U * W * V.transpose();
   const Eigen::Matrix3d Rb = U * W.transpose() * V.transpose();
   return {Motion{Ra, t}, Motion{Ra, -t}, Motion{Rb, t}, Motion{Rb, -t}};
+}
+
+Motion SelectMotion(const Eigen::Matrix3d& E, const Eigen::Ref<const RowMatrixX3d>& x1,
+                    const Eigen::Ref<const RowMatrixX3d>& x2, int* votes) {
+  if (x1.rows() != x2.rows() || x1.rows() == 0) {
+    std::ostringstream out;
+    out << "x1 and x2 must hold the same number (> 0) of bearings, got " << x1.rows() << " and "
+        << x2.rows();
+    ThrowInvalid(out.str());
+  }
+  const std::array<Motion, 4> candidates = DecomposeEssential(E);
+  int best = -1, best_votes = -1;
+  for (int k = 0; k < 4; ++k) {
+    const Motion& m = candidates[k];
+    int in_front = 0;
+    for (Eigen::Index i = 0; i < x1.rows(); ++i) {
+      // s d1 - t = r R^T d2: the depths s, r along both rays, in the least-squares sense.
+      Eigen::Matrix<double, 3, 2> A;
+      A.col(0) = x1.row(i).transpose();
+      A.col(1) = -(m.R.transpose() * x2.row(i).transpose());
+      const Eigen::Vector2d depths = (A.transpose() * A).ldlt().solve(A.transpose() * m.t);
+      in_front += depths(0) > 0.0 && depths(1) > 0.0;
+    }
+    if (in_front > best_votes) best = k, best_votes = in_front;
+  }
+  if (votes) *votes = best_votes;
+  return candidates[best];
 }
 
 }  // namespace omnipolar

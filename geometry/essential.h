@@ -35,4 +35,10 @@ Eigen::Matrix3d ProjectToEssential(const Eigen::Matrix3d& F);
 // (R_b, t), (R_b, -t). Which one is physical needs a correspondence in front of both cameras.
 std::array<Motion, 4> DecomposeEssential(const Eigen::Matrix3d& E);
 
+// The one of the four motions under which most pairs of bearings (x1 in F1, x2 in F2) meet in
+// front of both cameras (the majority vote on positive depth); `votes` receives its count.
+// Throws std::invalid_argument on mismatched or empty input.
+Motion SelectMotion(const Eigen::Matrix3d& E, const Eigen::Ref<const RowMatrixX3d>& x1,
+                    const Eigen::Ref<const RowMatrixX3d>& x2, int* votes = nullptr);
+
 }  // namespace omnipolar

@@ -112,3 +112,30 @@ TEST(DecomposeEssential, TrueMotionIsOneOfFour) {
 
 }  // namespace
 }  // namespace omnipolar
+
+namespace omnipolar {
+namespace {
+
+TEST(SelectMotion, MajorityOfPositiveDepthsFindsTheTrueMotion) {
+  const Camera cam = testing::PaperHyperbolic();
+  SceneOptions options;
+  options.num_points = 50;
+  options.noise_px = 0.3;
+  options.outlier_fraction = 0.2;
+  const Motion motion{testing::RotationAbout({0.1, 0.2, 1.0}, 0.35),
+                      Eigen::Vector3d(300.0, 120.0, 40.0)};
+  const SyntheticScene scene = MakeSyntheticScene(cam, cam, motion, options);
+  const RowMatrixX3d b1 = cam.Bearing(scene.u1), b2 = cam.Bearing(scene.u2);
+  int votes = 0;
+  // -E is as good an essential matrix as E: the vote must not depend on the sign.
+  for (double sign : {1.0, -1.0}) {
+    const Motion chosen =
+        SelectMotion(sign * EssentialFromMotion(motion.R, motion.t), b1, b2, &votes);
+    EXPECT_LT((chosen.R - motion.R).norm(), 1e-9);
+    EXPECT_LT((chosen.t - motion.t.normalized()).norm(), 1e-9);
+    EXPECT_GE(votes, 0.7 * options.num_points);
+  }
+}
+
+}  // namespace
+}  // namespace omnipolar

@@ -1,0 +1,40 @@
+"""The `omnipolar` command: one sub-command per job of the appliance."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="omnipolar",
+        description="Capture, calibration and epipolar geometry for central catadioptric "
+        "cameras (Svoboda & Pajdla, IJCV 2002).",
+        epilog="Run 'omnipolar COMMAND --help' for the options of one command.",
+    )
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    from omnipolar import demo
+
+    demo.register(commands)
+    try:
+        from omnipolar.rig import cli as rig_cli
+    except ImportError:  # the rig layer needs pyserial
+        rig_cli = None
+    if rig_cli is not None:
+        rig_cli.register(commands)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.run(args) or 0)
+    except (ValueError, OSError) as error:
+        print(f"omnipolar {args.command}: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
