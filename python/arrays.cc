@@ -46,14 +46,16 @@ Points AsPoints(nb::handle obj, int dim, const char* name, bool allow_nan) {
   }
   const Eigen::Index n = single ? 1 : static_cast<Eigen::Index>(a.shape(0));
   if (!allow_nan) {
-    const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>
-        rows(a.data(), n, dim);
-    for (Eigen::Index i = 0; i < n; ++i) {
-      if (!rows.row(i).allFinite()) {
-        std::ostringstream out;
-        out << name << " must be finite, got " << FormatMatrix(rows.row(i)) << " in row " << i;
-        ThrowInvalid(out.str());
-      }
+    const double* values = a.data();
+    const size_t count = static_cast<size_t>(n) * dim;
+    for (size_t k = 0; k < count; ++k) {
+      if (std::isfinite(values[k])) continue;
+      const size_t row = k / dim;
+      std::ostringstream out;
+      out << name << " must be finite, got " << FormatMatrix(Eigen::Map<const Eigen::RowVectorXd>(
+                                                   values + row * dim, dim))
+          << " in row " << row;
+      ThrowInvalid(out.str());
     }
   }
   return Points{a, n, single};

@@ -40,13 +40,12 @@ std::string ShapeOf(const InArray& a);
 // Moves `values` into a new numpy array of the given shape.
 OutArray ToNumpy(std::vector<double> values, std::vector<size_t> shape);
 
+// The values of M in row-major order, as a numpy array of the given shape.
 template <typename Derived>
 OutArray ToNumpy(const Eigen::DenseBase<Derived>& M, std::vector<size_t> shape) {
-  std::vector<double> values;
-  values.reserve(static_cast<size_t>(M.size()));
-  for (Eigen::Index i = 0; i < M.rows(); ++i) {
-    for (Eigen::Index j = 0; j < M.cols(); ++j) values.push_back(M(i, j));
-  }
+  using RowMajorXd = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  std::vector<double> values(static_cast<size_t>(M.size()));
+  Eigen::Map<RowMajorXd>(values.data(), M.rows(), M.cols()) = M;
   return ToNumpy(std::move(values), std::move(shape));
 }
 

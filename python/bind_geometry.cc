@@ -21,6 +21,9 @@ namespace {
 
 using namespace nb::literals;
 
+// Batches smaller than this run with the GIL held: releasing it costs ~0.2 us.
+constexpr Eigen::Index kReleaseGilFrom = 256;
+
 Eigen::Matrix3d RcOrIdentity(const nb::object& Rc) {
   return Rc.is_none() ? Eigen::Matrix3d::Identity() : AsMatrix3(Rc, "Rc");
 }
@@ -168,11 +171,11 @@ void BindEssential(nb::module_& m) {
   m.def("estimate_essential",
         [](nb::handle x1, nb::handle x2) {
           const Points p1 = AsPoints(x1, 3, "x1"), p2 = AsPoints(x2, 3, "x2");
-          Eigen::Matrix3d E;
-          {
-            nb::gil_scoped_release release;
-            E = EstimateEssential(p1.rows<3>(), p2.rows<3>());
-          }
+          // Releasing the GIL costs more than a small estimate takes.
+          std::optional<nb::gil_scoped_release> release;
+          if (p1.n > kReleaseGilFrom) release.emplace();
+          const Eigen::Matrix3d E = EstimateEssential(p1.rows<3>(), p2.rows<3>());
+          release.reset();
           return MatrixToNumpy(E);
         },
         "x1"_a, "x2"_a,
