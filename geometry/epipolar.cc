@@ -27,25 +27,26 @@ Conic6 Distinct(const Eigen::Matrix3d& A) {
 }
 
 // Writes the conic with unit Frobenius norm, row-major; NaN when it vanishes.
-void StoreNormalised(const Conic6& c, double* out) {
-  const double norm2 = c(0) * c(0) + c(1) * c(1) + c(2) * c(2) +
-                       2.0 * (c(3) * c(3) + c(4) * c(4) + c(5) * c(5));
+inline void StoreNormalised(const double* c, double* out) {
+  const double norm2 = c[0] * c[0] + c[1] * c[1] + c[2] * c[2] +
+                       2.0 * (c[3] * c[3] + c[4] * c[4] + c[5] * c[5]);
   const double s = norm2 > 0.0 ? 1.0 / std::sqrt(norm2) : kNaN;
-  out[0] = s * c(0), out[1] = s * c(3), out[2] = s * c(4);
-  out[3] = s * c(3), out[4] = s * c(1), out[5] = s * c(5);
-  out[6] = s * c(4), out[7] = s * c(5), out[8] = s * c(2);
+  out[0] = s * c[0], out[1] = s * c[3], out[2] = s * c[4];
+  out[3] = s * c[3], out[4] = s * c[1], out[5] = s * c[5];
+  out[6] = s * c[4], out[7] = s * c[5], out[8] = s * c[2];
 }
 
 void StoreNaN(double* out) { std::fill(out, out + 9, kNaN); }
 
 // The loop over pixels with cam1's model known at compile time.
 template <typename Model>
-void ConicsFor(const Eigen::Matrix3d& E, const Eigen::Ref<const RowMatrixX2d>& u1, const Camera& cam1,
-               const PlaneConicMap& map, double* out) {
+void ConicsFor(
+    const Eigen::Matrix3d& E, const Eigen::Ref<const RowMatrixX2d>& u1, const Camera& cam1,
+    const PlaneConicMap& map, double* out) {
   const Eigen::Matrix3d& H = cam1.RayFromPixelMatrix();
   const double* p = cam1.mirror_params().data();
   const double rim2 = cam1.rim_radius() * cam1.rim_radius();
-  const double e_norm = E.norm();
+  const double baseline2 = kBaselineTolerance * kBaselineTolerance * E.squaredNorm();
   for (Eigen::Index i = 0; i < u1.rows(); ++i, out += 9) {
     const Eigen::Vector3d v = H.col(0) * u1(i, 0) + H.col(1) * u1(i, 1) + H.col(2);
     Eigen::Vector3d m;
@@ -55,11 +56,11 @@ void ConicsFor(const Eigen::Matrix3d& E, const Eigen::Ref<const RowMatrixX2d>& u
       continue;
     }
     const Eigen::Vector3d n = E * m;
-    if (!(n.norm() > kBaselineTolerance * e_norm * m.norm())) {
+    if (!(n.squaredNorm() > baseline2 * m.squaredNorm())) {
       StoreNaN(out);
       continue;
     }
-    StoreNormalised(map.Apply(n), out);
+    StoreNormalised(map.Apply(n).data(), out);
   }
 }
 

@@ -2,7 +2,11 @@
 
 #include <nanobind/stl/string.h>
 
+#include <sys/mman.h>
+
 #include <cmath>
+#include <cstdlib>
+#include <new>
 #include <sstream>
 
 #include "geometry/check.h"
@@ -87,6 +91,37 @@ Eigen::Matrix<double, kRows, kCols> Fixed(nb::handle obj, const char* name) {
 Eigen::Matrix3d AsMatrix3(nb::handle obj, const char* name) { return Fixed<3, 3>(obj, name); }
 Eigen::Vector3d AsVector3(nb::handle obj, const char* name) { return Fixed<3, 1>(obj, name); }
 Eigen::Vector2d AsVector2(nb::handle obj, const char* name) { return Fixed<2, 1>(obj, name); }
+
+namespace {
+
+// Batches from this size are placed on 2 MiB pages where the kernel offers them: a fresh
+// 72 MB array of a million conics otherwise costs ~18k page faults, half the time of filling it.
+constexpr size_t kHugePage = size_t{2} << 20;
+
+double* Allocate(size_t bytes) {
+  void* storage = nullptr;
+  if (bytes >= kHugePage) {
+    const size_t rounded = (bytes + kHugePage - 1) / kHugePage * kHugePage;
+    if (posix_memalign(&storage, kHugePage, rounded) == 0) {
+      madvise(storage, rounded, MADV_HUGEPAGE);  // advice only: failure changes nothing
+      return static_cast<double*>(storage);
+    }
+  }
+  storage = std::malloc(std::max<size_t>(bytes, sizeof(double)));
+  if (!storage) throw std::bad_alloc();
+  return static_cast<double*>(storage);
+}
+
+}  // namespace
+
+OutArray NewArray(const std::vector<size_t>& shape, double** data) {
+  size_t count = 1;
+  for (size_t extent : shape) count *= extent;
+  double* storage = Allocate(count * sizeof(double));
+  nb::capsule owner(storage, [](void* p) noexcept { std::free(p); });
+  *data = storage;
+  return OutArray(storage, shape.size(), shape.data(), owner);
+}
 
 OutArray ToNumpy(std::vector<double> values, std::vector<size_t> shape) {
   auto* owned = new std::vector<double>(std::move(values));

@@ -37,6 +37,10 @@ Eigen::Vector2d AsVector2(nb::handle obj, const char* name);
 
 std::string ShapeOf(const InArray& a);
 
+// A new numpy array of the given shape, uninitialised (no zero-fill of a large batch); *data
+// receives its storage.
+OutArray NewArray(const std::vector<size_t>& shape, double** data);
+
 // Moves `values` into a new numpy array of the given shape.
 OutArray ToNumpy(std::vector<double> values, std::vector<size_t> shape);
 
@@ -44,9 +48,10 @@ OutArray ToNumpy(std::vector<double> values, std::vector<size_t> shape);
 template <typename Derived>
 OutArray ToNumpy(const Eigen::DenseBase<Derived>& M, std::vector<size_t> shape) {
   using RowMajorXd = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-  std::vector<double> values(static_cast<size_t>(M.size()));
-  Eigen::Map<RowMajorXd>(values.data(), M.rows(), M.cols()) = M;
-  return ToNumpy(std::move(values), std::move(shape));
+  double* data = nullptr;
+  OutArray array = NewArray(shape, &data);
+  Eigen::Map<RowMajorXd>(data, M.rows(), M.cols()) = M;
+  return array;
 }
 
 template <typename Derived>

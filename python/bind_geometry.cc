@@ -216,13 +216,13 @@ void BindEpipolar(nb::module_& m) {
         [](nb::handle E, nb::handle u1, const Camera& cam1, const Camera& cam2) {
           const Eigen::Matrix3d e = AsMatrix3(E, "E");
           const Points p = AsPoints(u1, 2, "u1");
-          std::vector<double> values(static_cast<size_t>(p.n) * 9);
-          {
-            nb::gil_scoped_release release;
-            EpipolarConics(e, p.rows<2>(), cam1, cam2, values.data());
-          }
-          if (p.single) return ToNumpy(std::move(values), {3, 3});
-          return ToNumpy(std::move(values), {static_cast<size_t>(p.n), 3, 3});
+          double* out = nullptr;
+          OutArray conics = p.single ? NewArray({3, 3}, &out)
+                                     : NewArray({static_cast<size_t>(p.n), 3, 3}, &out);
+          std::optional<nb::gil_scoped_release> release;
+          if (p.n > kReleaseGilFrom) release.emplace();
+          EpipolarConics(e, p.rows<2>(), cam1, cam2, out);
+          return conics;
         },
         "E"_a, "u1"_a, "cam1"_a, "cam2"_a,
         "Epipolar conic(s) A2 in image 2 of pixel(s) u1 of image 1: u2^T A2 u2 = 0, symmetric, "
