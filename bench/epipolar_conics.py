@@ -30,7 +30,8 @@ def numpy_conics(E: np.ndarray, u1: np.ndarray, cam: op.HyperbolicCamera) -> np.
     v = np.column_stack([u1, np.ones(len(u1))]) @ H.T
     # Upper sheet: mu = b^2 (e v_z + a |v|) / (b^2 v_z^2 - a^2 rho^2).
     rho2 = v[:, 0] ** 2 + v[:, 1] ** 2
-    mu = b * b * (e * v[:, 2] + a * np.linalg.norm(v, axis=1)) / (b * b * v[:, 2] ** 2 - a * a * rho2)
+    norm = np.linalg.norm(v, axis=1)
+    mu = b * b * (e * v[:, 2] + a * norm) / (b * b * v[:, 2] ** 2 - a * a * rho2)
     m = mu[:, None] * v
     m[:, 2] -= 2 * e
     n = m @ E.T
