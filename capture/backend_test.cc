@@ -65,9 +65,15 @@ std::vector<NamedCall> AllCalls() {
 
 // Brings a fresh backend to `state` through legal calls.
 void Reach(ScriptedBackend& b, DeviceState state) {
-  if (state >= DeviceState::kOpen) ASSERT_TRUE(b.Open().ok());
-  if (state >= DeviceState::kConfigured) ASSERT_TRUE(Configured(b).ok());
-  if (state >= DeviceState::kStreaming) ASSERT_TRUE(b.Start().ok());
+  if (state >= DeviceState::kOpen) {
+    ASSERT_TRUE(b.Open().ok());
+  }
+  if (state >= DeviceState::kConfigured) {
+    ASSERT_TRUE(Configured(b).ok());
+  }
+  if (state >= DeviceState::kStreaming) {
+    ASSERT_TRUE(b.Start().ok());
+  }
   ASSERT_EQ(b.state(), state);
 }
 
