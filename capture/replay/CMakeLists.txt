@@ -1,4 +1,8 @@
 omnipolar_add_library(capture_replay
-  SOURCES replay_backend.cc
-  HEADERS replay_backend.h
-  DEPS omnipolar::capture_core opencv_core opencv_imgcodecs)
+  SOURCES frame_files.cc replay_backend.cc
+  HEADERS frame_files.h replay_backend.h
+  DEPS omnipolar::capture_core opencv_core opencv_imgproc opencv_imgcodecs)
+
+omnipolar_add_test(capture_replay_test
+  SOURCES replay_test.cc
+  DEPS omnipolar::capture)
