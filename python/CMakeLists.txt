@@ -8,6 +8,7 @@ find_package(nanobind CONFIG REQUIRED)
 nanobind_add_module(_core NB_STATIC
   module.cc
   arrays.cc
+  bind_capture.cc
   bind_geometry.cc)
-target_link_libraries(_core PRIVATE omnipolar::geometry)
+target_link_libraries(_core PRIVATE omnipolar::geometry omnipolar::capture)
 install(TARGETS _core LIBRARY DESTINATION omnipolar COMPONENT python)

@@ -15,9 +15,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
-    from omnipolar import demo
+    from omnipolar import capture_cli, demo
 
     demo.register(commands)
+    capture_cli.register(commands)
     try:
         from omnipolar.rig import cli as rig_cli
     except ImportError:  # the rig layer needs pyserial
