@@ -9,6 +9,15 @@ import serial
 
 from .errors import RigDisconnected, RigTimeout
 
+try:
+    from termios import error as _TermiosError
+except ImportError:  # not a POSIX system
+    _TermiosError = OSError
+
+# What pyserial lets through when a device vanishes: its own exception, the OS error, a
+# termios error from an ioctl, or (after close() in another thread) a torn-down handle.
+_PORT_ERRORS = (serial.SerialException, OSError, _TermiosError, TypeError, AttributeError)
+
 # How long one read() may block; the reader loops, so this only bounds how quickly a reader
 # notices that it was asked to stop.
 READ_SLICE_S = 0.05
@@ -54,16 +63,15 @@ class SerialTransport:
         port = self._port()
         with self._write_lock:
             try:
-                port.write(data)
-                port.flush()
+                port.write(data)  # returns once the kernel has the bytes: no tcdrain needed
             except serial.SerialTimeoutException as exc:
                 raise RigTimeout(
                     f"writing {len(data)} bytes to {self.url!r} did not finish within "
                     f"{self.write_timeout_s} s"
                 ) from exc
-            except (serial.SerialException, OSError, TypeError, AttributeError) as exc:
-                # TypeError / AttributeError: pyserial's handle already torn down by close().
-                raise RigDisconnected(f"serial port {self.url!r} lost while writing: {exc}") from exc
+            except _PORT_ERRORS as exc:
+                raise RigDisconnected(
+                    f"serial port {self.url!r} lost while writing: {exc}") from exc
 
     def read(self, max_bytes: int = 4096) -> bytes:
         """Whatever arrived within one read slice (``b""`` if nothing did)."""
@@ -71,7 +79,7 @@ class SerialTransport:
         try:
             waiting = port.in_waiting
             return port.read(max(1, min(waiting, max_bytes)))
-        except (serial.SerialException, OSError, TypeError, AttributeError) as exc:
+        except _PORT_ERRORS as exc:
             raise RigDisconnected(f"serial port {self.url!r} lost while reading: {exc}") from exc
 
     def discard_input(self) -> bytes:
@@ -80,7 +88,7 @@ class SerialTransport:
         try:
             waiting = port.in_waiting
             return port.read(waiting) if waiting else b""
-        except (serial.SerialException, OSError, TypeError, AttributeError) as exc:
+        except _PORT_ERRORS as exc:
             raise RigDisconnected(f"serial port {self.url!r} lost while reading: {exc}") from exc
 
     def close(self) -> None:
@@ -92,5 +100,5 @@ class SerialTransport:
             if hasattr(port, "cancel_read"):
                 port.cancel_read()
             port.close()
-        except (serial.SerialException, OSError):
+        except _PORT_ERRORS:
             pass  # the device is already gone; nothing left to release

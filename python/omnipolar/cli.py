@@ -6,7 +6,7 @@ import argparse
 import sys
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="omnipolar",
         description="Capture, calibration and epipolar geometry for central catadioptric "
@@ -24,12 +24,12 @@ def build_parser() -> argparse.ArgumentParser:
     except ImportError:  # the rig layer needs pyserial
         rig_cli = None
     if rig_cli is not None:
-        rig_cli.register(commands)
+        rig_cli.register(commands, argv)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    args = build_parser(argv).parse_args(argv)
     try:
         return int(args.run(args) or 0)
     except (ValueError, OSError) as error:

@@ -1,0 +1,142 @@
+"""Fixtures for the rig tests: emulators on real pseudo-terminals and drivers connected to them.
+
+No mocks: every test talks pyserial over a pty to an emulator. Emulated motion is fast
+(~1 m/s, 600 deg/s) so that a move takes 0.1-0.5 s; every wait in a test is bounded, and a
+watchdog dumps the stacks and exits if one test ever hangs.
+"""
+
+from __future__ import annotations
+
+import faulthandler
+import time
+from collections.abc import Callable, Iterator
+
+import pytest
+
+from omnipolar.rig import GrblRig, PelcoDHead
+from omnipolar.rig.emulators import GrblEmulator, PelcoDEmulator
+
+# ~1000 mm/s and 600 deg/s, accelerations reached in ~50 ms, homing in tens of ms.
+FAST_GRBL_SETTINGS = {24: 30000.0, 25: 60000.0, 26: 0, 110: 60000.0, 111: 60000.0,
+                      112: 60000.0, 113: 36000.0, 120: 20000.0, 121: 20000.0, 122: 20000.0,
+                      123: 20000.0}
+REPLY_TIMEOUT_S = 0.3  # the drivers' reply bound in tests: faults are detected this fast
+POLL_S = 0.02
+TEST_WATCHDOG_S = 30.0  # a hung test is a failure, not a stuck CI job
+
+
+@pytest.fixture(autouse=True)
+def watchdog() -> Iterator[None]:
+    faulthandler.dump_traceback_later(TEST_WATCHDOG_S, exit=True)
+    yield
+    faulthandler.cancel_dump_traceback_later()
+
+
+def _wait_for(condition: Callable[[], bool], timeout_s: float = 2.0, what: str = "condition"):
+    """Poll ``condition`` until true; fail the test after ``timeout_s``."""
+    end = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > end:
+            pytest.fail(f"{what} not reached within {timeout_s} s")
+        time.sleep(0.005)
+
+
+@pytest.fixture
+def wait_for() -> Callable[..., None]:
+    return _wait_for
+
+
+@pytest.fixture
+def reply_timeout_s() -> float:
+    return REPLY_TIMEOUT_S
+
+
+@pytest.fixture
+def grbl_emulator() -> Iterator[GrblEmulator]:
+    emulator = GrblEmulator(settings=FAST_GRBL_SETTINGS, start_position={"X": 20.0, "A": 15.0})
+    emulator.start()
+    yield emulator
+    emulator.close()
+
+
+def _make_rig(port: str, **options) -> GrblRig:
+    options = {"timeout_s": REPLY_TIMEOUT_S, "status_interval_s": POLL_S,
+               "connect_timeout_s": 1.0, "homing_timeout_s": 5.0, **options}
+    return GrblRig(port, axes={"x": "rail_mm", "a": "turntable_deg"}, **options)
+
+
+@pytest.fixture
+def make_rig() -> Iterator[Callable[..., GrblRig]]:
+    """``make_rig(port, **options)``: a (not yet connected) GrblRig closed after the test."""
+    made: list[GrblRig] = []
+
+    def make(port: str, **options) -> GrblRig:
+        made.append(_make_rig(port, **options))
+        return made[-1]
+
+    yield make
+    for rig in made:
+        rig.close()
+
+
+@pytest.fixture
+def make_grbl_emulator() -> Iterator[Callable[..., GrblEmulator]]:
+    """``make_grbl_emulator(**options)``: a started GrblEmulator closed after the test."""
+    made: list[GrblEmulator] = []
+
+    def make(**options) -> GrblEmulator:
+        options["settings"] = {**FAST_GRBL_SETTINGS, **options.get("settings", {})}
+        made.append(GrblEmulator(**options).start())
+        return made[-1]
+
+    yield make
+    for emulator in made:
+        emulator.close()
+
+
+@pytest.fixture
+def idle_rig(grbl_emulator: GrblEmulator) -> Iterator[GrblRig]:
+    """Connected and homed: IDLE at rail 0 mm, turntable 0 deg."""
+    rig = _make_rig(grbl_emulator.port)
+    rig.connect()
+    rig.home()
+    yield rig
+    rig.close()
+
+
+@pytest.fixture
+def pelco_emulator() -> Iterator[PelcoDEmulator]:
+    emulator = PelcoDEmulator(max_speed_deg_s=360.0, accel_deg_s2=3600.0, calibration_s=0.05,
+                              start_pan_deg=10.0)
+    emulator.start()
+    yield emulator
+    emulator.close()
+
+
+def _make_head(port: str, **options) -> PelcoDHead:
+    options = {"timeout_s": REPLY_TIMEOUT_S, "status_interval_s": POLL_S,
+               "max_speed_deg_s": 360.0, "homing_timeout_s": 3.0, **options}
+    return PelcoDHead(port, 1, **options)
+
+
+@pytest.fixture
+def make_head() -> Iterator[Callable[..., PelcoDHead]]:
+    """``make_head(port, **options)``: a (not yet connected) PelcoDHead closed after the test."""
+    made: list[PelcoDHead] = []
+
+    def make(port: str, **options) -> PelcoDHead:
+        made.append(_make_head(port, **options))
+        return made[-1]
+
+    yield make
+    for head in made:
+        head.close()
+
+
+@pytest.fixture
+def head(pelco_emulator: PelcoDEmulator) -> Iterator[PelcoDHead]:
+    """Connected to the emulated head (pan 10 deg, tilt 0 deg)."""
+    head = _make_head(pelco_emulator.port)
+    head.connect()
+    yield head
+    head.close()
