@@ -26,7 +26,8 @@ struct Frame {
   int height = 0;
   PixelFormat format = PixelFormat::kMono8;
   std::size_t stride_bytes = 0;       // bytes from one row to the next
-  std::int64_t timestamp_ns = 0;      // monotonic clock (CLOCK_MONOTONIC) at exposure end
+  std::int64_t timestamp_ns = 0;      // CLOCK_MONOTONIC, when the device stamped the frame
+                                      // (the start or end of readout, as the driver does)
   std::uint64_t sequence = 0;         // per stream, from 0; gaps mean dropped frames
   std::string device_id;
   bool complete = true;               // false: lost data; such frames are never "good"
