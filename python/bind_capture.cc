@@ -169,7 +169,8 @@ class Device {
   void SetPose(nb::handle R, nb::handle t) {
     auto* sim = dynamic_cast<capture::SimBackend*>(&backend());
     if (!sim) throw std::invalid_argument("set_pose is for sim:// cameras only");
-    sim->SetPose(AsMatrix3(R, "R"), AsVector3(t, "t"));
+    const Status s = sim->SetPose(AsMatrix3(R, "R"), AsVector3(t, "t"));
+    if (!s.ok()) throw std::invalid_argument(s.message());
   }
 
   void Close() {
@@ -206,8 +207,12 @@ Device OpenDevice(const std::string& uri_text, nb::object camera, nb::object pos
       CheckRotation(options.R, "pose R");
       options.t = AsVector3(pose[1], "pose t");
     }
-    if (requested.width > 0) options.width = requested.width;
-    if (requested.height > 0) options.height = requested.height;
+    // A camera of the caller's comes with the image size its K was made for; the default
+    // camera's size is fixed, and a different request is negotiated (adjusted with a note).
+    if (!camera.is_none()) {
+      if (requested.width > 0) options.width = requested.width;
+      if (requested.height > 0) options.height = requested.height;
+    }
     backend = std::make_unique<capture::SimBackend>(uri.text, std::move(options));
   } else {
     if (!camera.is_none() || !pose.is_none()) {

@@ -1,4 +1,24 @@
+# sim://: the synthetic catadioptric camera. The renderer (scene, scene_renderer, worker_pool)
+# does not depend on the backend; sim_backend wraps it in the capture state machine.
 omnipolar_add_library(capture_sim
-  SOURCES sim_backend.cc
-  HEADERS sim_backend.h
-  DEPS omnipolar::capture_core omnipolar::geometry)
+  SOURCES scene.cc scene_renderer.cc sim_backend.cc worker_pool.cc
+  HEADERS scene.h scene_renderer.h sim_backend.h worker_pool.h
+  DEPS omnipolar::capture_core omnipolar::geometry Threads::Threads)
+# The pixel kernel only vectorises when GCC may evaluate both arms of a select, a division
+# included (-fno-trapping-math: the renderer never reads the floating-point exception flags);
+# no contraction into FMA, so that its SSE2, AVX2 and AVX-512 builds give the same bytes. The
+# results stay IEEE-exact: this is not -ffast-math.
+set_source_files_properties(scene_renderer.cc PROPERTIES
+  COMPILE_OPTIONS "-fno-trapping-math;-ffp-contract=off")
+
+omnipolar_add_test(capture_sim_test
+  SOURCES scene_test.cc scene_renderer_test.cc sim_backend_test.cc worker_pool_test.cc
+  DEPS omnipolar::capture_sim)
+
+# The renderer's frame rate beside OpenCV's cv::remap doing the same per-pixel lookup
+# (bench/sim_render_bench.cc); built with the tests, not installed.
+if(BUILD_TESTING)
+  add_executable(sim_render_bench ${PROJECT_SOURCE_DIR}/bench/sim_render_bench.cc)
+  target_link_libraries(sim_render_bench PRIVATE omnipolar::capture_sim opencv_core opencv_imgproc)
+  target_compile_options(sim_render_bench PRIVATE -Wall -Wextra)
+endif()

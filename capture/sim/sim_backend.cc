@@ -1,37 +1,474 @@
-// PLACEHOLDER while the sim backend is written: compiles, does nothing useful.
 #include "capture/sim/sim_backend.h"
 
+#include <time.h>
+
+#include <Eigen/LU>
+#include <array>
+#include <atomic>
+#include <charconv>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <exception>
+#include <mutex>
+#include <sstream>
+#include <thread>
+
+#include "capture/frame_queue.h"
+#include "capture/sim/scene.h"
+#include "capture/sim/scene_renderer.h"
+
 namespace omnipolar::capture {
+namespace {
+
+constexpr double kRotationTolerance = 1e-6;  // poses come from users and float code
+constexpr int kMaxSide = 16384;
+constexpr double kMaxNoise = 50.0;
+constexpr std::size_t kPoseHistory = 256;
+constexpr std::size_t kSparePerPool = 4;  // buffers kept for reuse beyond those in flight
+
+std::int64_t MonotonicNs() {
+  timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
+}
+
+SceneKind KindOf(SimOptions::Scene scene) {
+  return scene == SimOptions::Scene::kCorridor ? SceneKind::kCorridor : SceneKind::kRoom;
+}
+
+std::string FormatVector(const Eigen::Vector3d& v) {
+  std::ostringstream out;
+  out << "(" << v.x() << ", " << v.y() << ", " << v.z() << ")";
+  return out.str();
+}
+
+Status CheckPose(SimOptions::Scene scene, const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
+  if (!R.allFinite() || !t.allFinite()) {
+    return Status(ErrorCode::kInvalidArgument, "pose R and t must be finite");
+  }
+  const double off = (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
+  if (off > kRotationTolerance || !(R.determinant() > 0.0)) {
+    std::ostringstream out;
+    out << "pose R must be a rotation (|R^T R - I| <= " << kRotationTolerance
+        << ", det +1), got |R^T R - I| = " << off << ", det = " << R.determinant();
+    return Status(ErrorCode::kInvalidArgument, out.str());
+  }
+  const Scene::Bounds box = Scene::BoundsOf(KindOf(scene));
+  if (!box.Contains(t)) {
+    return Status(ErrorCode::kInvalidArgument,
+                  "pose t " + FormatVector(t) + " mm must lie inside the scene's box " +
+                      FormatVector(box.min_mm) + " .. " + FormatVector(box.max_mm) + " mm");
+  }
+  return Status::Ok();
+}
+
+// Frame buffers that return to the pool when the last Frame (or numpy view) holding them goes:
+// a fresh megabyte per frame would cost page faults and zeroing at every one of hundreds of
+// frames a second. The pool's state lives as long as any of its buffers.
+class BufferPool {
+ public:
+  using Buffer = std::vector<std::uint8_t>;
+
+  std::shared_ptr<Buffer> Acquire(std::size_t bytes) {
+    std::unique_ptr<Buffer> buffer;
+    {
+      std::lock_guard lock(state_->mutex);
+      while (!state_->free.empty() && !buffer) {
+        buffer = std::move(state_->free.back());
+        state_->free.pop_back();
+        if (buffer->size() != bytes) buffer.reset();  // a buffer of an earlier configuration
+      }
+    }
+    if (!buffer) buffer = std::make_unique<Buffer>(bytes);
+    std::shared_ptr<State> state = state_;
+    return std::shared_ptr<Buffer>(buffer.release(), [state](Buffer* b) {
+      std::unique_ptr<Buffer> owned(b);
+      std::lock_guard lock(state->mutex);
+      if (state->free.size() < state->capacity) state->free.push_back(std::move(owned));
+    });
+  }
+
+  void SetCapacity(std::size_t capacity) {
+    std::lock_guard lock(state_->mutex);
+    state_->capacity = capacity;
+    if (state_->free.size() > capacity) state_->free.resize(capacity);
+  }
+
+ private:
+  struct State {
+    std::mutex mutex;
+    std::vector<std::unique_ptr<Buffer>> free;
+    std::size_t capacity = kSparePerPool;
+  };
+  std::shared_ptr<State> state_ = std::make_shared<State>();
+};
+
+struct PoseRecord {
+  std::uint64_t sequence = ~0ULL;
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d t = Eigen::Vector3d::Zero();
+};
+
+Result<double> ParseDouble(const std::string& key, const std::string& text, double lo, double hi) {
+  double value = 0.0;
+  const auto [end, error] = std::from_chars(text.data(), text.data() + text.size(), value);
+  if (error != std::errc() || end != text.data() + text.size() || !std::isfinite(value) ||
+      value < lo || value > hi) {
+    std::ostringstream out;
+    out << "sim:// parameter " << key << "=" << text << ": expected a number in [" << lo << ", "
+        << hi << "]";
+    return Status(ErrorCode::kInvalidArgument, out.str());
+  }
+  return value;
+}
+
+}  // namespace
 
 struct SimBackend::Impl {
   SimOptions options;
+  std::string uri;
+
+  // Open .. Close.
+  std::shared_ptr<const Scene> scene;
+  std::unique_ptr<SceneRenderer> renderer;
+  CaptureConfig config;
+
+  // Streaming: the render thread and what it shares with the owner.
+  std::thread thread;
+  std::unique_ptr<FrameQueue> queue;
+  BufferPool buffers;
+  std::mutex control_mutex;  // stop, pending_triggers
+  std::condition_variable control;
+  bool stop = false;
+  std::uint64_t pending_triggers = 0;
+
+  mutable std::mutex pose_mutex;  // R, t, history
+  Eigen::Matrix3d R;
+  Eigen::Vector3d t;
+  std::array<PoseRecord, kPoseHistory> history;
+
+  void RenderLoop();
+  // Waits until the next frame is due; false when asked to stop.
+  bool WaitForFrame(std::chrono::steady_clock::time_point* next_due);
 };
 
-SimBackend::SimBackend(std::string uri, SimOptions options)
-    : Backend(std::move(uri)), impl_(std::make_unique<Impl>()) {
-  impl_->options = std::move(options);
+bool SimBackend::Impl::WaitForFrame(std::chrono::steady_clock::time_point* next_due) {
+  std::unique_lock lock(control_mutex);
+  if (config.trigger == TriggerMode::kSoftware) {
+    control.wait(lock, [&] { return stop || pending_triggers > 0; });
+    if (stop) return false;
+    --pending_triggers;
+    return true;
+  }
+  if (config.frame_rate_hz > 0.0) {
+    const auto period = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+        std::chrono::duration<double>(1.0 / config.frame_rate_hz));
+    // A wait on the condition, not a sleep, so that Stop() is not held up by a slow rate.
+    control.wait_until(lock, *next_due, [&] { return stop; });
+    const auto now = std::chrono::steady_clock::now();
+    // After a stall (a busy machine) start afresh rather than burst to catch up.
+    *next_due = now > *next_due + period ? now + period : *next_due + period;
+  }
+  return !stop;
 }
-SimBackend::~SimBackend() = default;
-std::string SimBackend::model() const { return "sim"; }
-void SimBackend::SetPose(const Eigen::Matrix3d&, const Eigen::Vector3d&) {}
+
+void SimBackend::Impl::RenderLoop() {
+  const PixelFormat format = config.pixel_format;
+  const int width = renderer->width(), height = renderer->height();
+  const double exposure_us = config.exposure_us.value_or(kReferenceExposureUs);
+  const double gain_db = config.gain_db.value_or(0.0);
+  const double brightness = exposure_us / kReferenceExposureUs * std::pow(10.0, gain_db / 20.0);
+  std::vector<std::uint8_t> grey;  // RGB8: the grey image, replicated afterwards
+  if (format == PixelFormat::kRGB8) grey.resize(static_cast<std::size_t>(width) * height);
+  auto next_due = std::chrono::steady_clock::now();
+  try {
+    for (std::uint64_t sequence = 0;; ++sequence) {
+      if (!WaitForFrame(&next_due)) return;
+      Eigen::Matrix3d R_now;
+      Eigen::Vector3d t_now;
+      {
+        std::lock_guard lock(pose_mutex);
+        R_now = R;
+        t_now = t;
+        history[sequence % kPoseHistory] = {sequence, R, t};
+      }
+      Frame frame;
+      frame.width = width;
+      frame.height = height;
+      frame.format = format;
+      frame.stride_bytes = static_cast<std::size_t>(width) * BytesPerPixel(format);
+      frame.buffer = buffers.Acquire(frame.size_bytes());
+      frame.data = frame.buffer->data();
+      if (format == PixelFormat::kRGB8) {
+        renderer->Render(R_now, t_now, grey.data(), width, sequence, brightness);
+        for (std::size_t k = 0; k < grey.size(); ++k) {
+          frame.data[3 * k] = frame.data[3 * k + 1] = frame.data[3 * k + 2] = grey[k];
+        }
+      } else {
+        renderer->Render(R_now, t_now, frame.data, frame.stride_bytes, sequence, brightness);
+      }
+      frame.timestamp_ns = MonotonicNs();  // the end of the "exposure": the image is complete
+      frame.sequence = sequence;
+      frame.device_id = uri;
+      frame.complete = true;
+      frame.exposure_us = exposure_us;
+      frame.gain_db = gain_db;
+      queue->Push(std::move(frame));
+    }
+  } catch (const std::exception& e) {
+    // Nothing in the loop is expected to throw but an allocation; the reader hears of it.
+    queue->Fail(Status(ErrorCode::kIoError, std::string("sim render thread failed: ") + e.what()));
+  }
+}
+
+SimBackend::SimBackend(std::string uri, SimOptions options)
+    : Backend(uri), impl_(std::make_unique<Impl>()) {
+  if (!options.camera) options.camera = DefaultSimCamera();
+  impl_->options = std::move(options);
+  impl_->uri = std::move(uri);
+  impl_->R = impl_->options.R;
+  impl_->t = impl_->options.t;
+}
+
+SimBackend::~SimBackend() { Close(); }
+
+std::string SimBackend::model() const {
+  return "synthetic catadioptric camera (" + std::string(impl_->options.camera->model_name()) + ")";
+}
+
 const SimOptions& SimBackend::options() const { return impl_->options; }
-Status SimBackend::OpenDevice() { return Status(ErrorCode::kUnsupported, "placeholder"); }
-Negotiation SimBackend::ValidateConfig(const CaptureConfig& r) const {
+
+Status SimBackend::SetPose(const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
+  if (Status s = CheckPose(impl_->options.scene, R, t); !s.ok()) return s;
+  std::lock_guard lock(impl_->pose_mutex);
+  impl_->R = R;
+  impl_->t = t;
+  return Status::Ok();
+}
+
+void SimBackend::GetPose(Eigen::Matrix3d* R, Eigen::Vector3d* t) const {
+  std::lock_guard lock(impl_->pose_mutex);
+  *R = impl_->R;
+  *t = impl_->t;
+}
+
+bool SimBackend::FramePose(std::uint64_t sequence, Eigen::Matrix3d* R, Eigen::Vector3d* t) const {
+  std::lock_guard lock(impl_->pose_mutex);
+  const PoseRecord& record = impl_->history[sequence % kPoseHistory];
+  if (record.sequence != sequence) return false;
+  *R = record.R;
+  *t = record.t;
+  return true;
+}
+
+Status SimBackend::OpenDevice() {
+  const SimOptions& o = impl_->options;
+  if (o.width < 1 || o.width > kMaxSide || o.height < 1 || o.height > kMaxSide) {
+    return Status(ErrorCode::kInvalidArgument,
+                  "sim image size must be 1.." + std::to_string(kMaxSide) + " a side, got " +
+                      std::to_string(o.width) + " x " + std::to_string(o.height));
+  }
+  if (!(o.noise_grey_levels >= 0.0 && o.noise_grey_levels <= kMaxNoise)) {
+    return Status(ErrorCode::kInvalidArgument, "sim noise_grey_levels must be in [0, 50], got " +
+                                                   std::to_string(o.noise_grey_levels));
+  }
+  if (!(o.frame_rate_hz >= 0.0 && o.frame_rate_hz <= kMaxFrameRateHz)) {
+    return Status(ErrorCode::kInvalidArgument,
+                  "sim frame_rate_hz must be in [0, 1000], got " + std::to_string(o.frame_rate_hz));
+  }
+  if (o.render_threads < 0 || o.render_threads > 64) {
+    return Status(ErrorCode::kInvalidArgument,
+                  "sim render_threads must be in [0, 64], got " + std::to_string(o.render_threads));
+  }
+  {
+    std::lock_guard lock(impl_->pose_mutex);
+    if (Status s = CheckPose(o.scene, impl_->R, impl_->t); !s.ok()) return s;
+  }
+  try {
+    impl_->scene = std::make_shared<const Scene>(KindOf(o.scene), o.seed);
+    SceneRendererOptions render_options;
+    render_options.threads = o.render_threads;
+    render_options.noise_grey_levels = o.noise_grey_levels;
+    render_options.noise_seed = o.seed;
+    impl_->renderer =
+        std::make_unique<SceneRenderer>(o.camera, o.width, o.height, impl_->scene, render_options);
+  } catch (const std::exception& e) {
+    impl_->renderer.reset();
+    impl_->scene.reset();
+    return Status(ErrorCode::kIoError, std::string("sim could not build its scene: ") + e.what());
+  }
+  return Status::Ok();
+}
+
+Negotiation SimBackend::ValidateConfig(const CaptureConfig& requested) const {
+  const SimOptions& o = impl_->options;
   Negotiation n;
-  n.config = r;
+  n.config = requested;
+  CaptureConfig& c = n.config;
+  auto adjusted = [&](const std::string& note) {
+    if (n.validity == ConfigValidity::kValid) n.validity = ConfigValidity::kAdjusted;
+    n.notes.push_back(note);
+  };
+  // The camera model's K is made for one image size: sim renders that whole image, no ROI.
+  const std::string size = std::to_string(o.width) + " x " + std::to_string(o.height);
+  if (c.width == 0) c.width = o.width;
+  if (c.height == 0) c.height = o.height;
+  if (c.width != o.width || c.height != o.height) {
+    adjusted("width x height " + std::to_string(c.width) + " x " + std::to_string(c.height) +
+             " -> " + size + " (sim renders the whole image of its camera model)");
+    c.width = o.width;
+    c.height = o.height;
+  }
+  if (c.offset_x != 0 || c.offset_y != 0) {
+    adjusted("offset " + std::to_string(c.offset_x) + ", " + std::to_string(c.offset_y) +
+             " -> 0, 0 (sim has no region of interest)");
+    c.offset_x = c.offset_y = 0;
+  }
+  if (c.pixel_format != PixelFormat::kMono8 && c.pixel_format != PixelFormat::kRGB8) {
+    n.validity = ConfigValidity::kInvalid;
+    n.notes.push_back("pixel_format " + std::string(PixelFormatName(c.pixel_format)) +
+                      " is not offered by sim (Mono8, RGB8)");
+  }
+  const double max_rate = o.frame_rate_hz > 0.0 ? o.frame_rate_hz : kMaxFrameRateHz;
+  if (c.frame_rate_hz == 0.0) {
+    c.frame_rate_hz = o.frame_rate_hz;  // "as fast as the device goes": its own rate
+  } else {
+    c.frame_rate_hz = AdjustDouble("frame_rate_hz", c.frame_rate_hz, 0.0, max_rate, &n);
+  }
+  if (c.exposure_us) {
+    c.exposure_us = AdjustDouble("exposure_us", *c.exposure_us, kMinExposureUs, kMaxExposureUs, &n);
+  }
+  if (c.gain_db) c.gain_db = AdjustDouble("gain_db", *c.gain_db, 0.0, kMaxGainDb, &n);
   return n;
 }
-Status SimBackend::ApplyConfig(const CaptureConfig&) { return {}; }
-Status SimBackend::StartDevice() { return {}; }
-Status SimBackend::StopDevice() { return {}; }
-void SimBackend::CloseDevice() {}
-Result<Frame> SimBackend::WaitDeviceFrame(int) { return Status(ErrorCode::kUnsupported, "x"); }
-Status SimBackend::SendTrigger() { return {}; }
-StreamStats SimBackend::DeviceStats() const { return {}; }
-Result<std::unique_ptr<Backend>> CreateSimBackend(const DeviceUri& uri) {
-  return std::unique_ptr<Backend>(new SimBackend(uri.text, SimOptions{}));
+
+Status SimBackend::ApplyConfig(const CaptureConfig& negotiated) {
+  impl_->config = negotiated;
+  return Status::Ok();
 }
-Result<SimOptions> SimOptionsFromUri(const DeviceUri&) { return SimOptions{}; }
-std::vector<DeviceInfo> ListSimDevices() { return {}; }
+
+Status SimBackend::StartDevice() {
+  Impl& m = *impl_;
+  m.queue = std::make_unique<FrameQueue>(m.config.buffer_count);
+  // The queue, one frame being rendered and one the reader holds; more are allocated on demand.
+  m.buffers.SetCapacity(m.config.buffer_count + kSparePerPool);
+  {
+    std::lock_guard lock(m.control_mutex);
+    m.stop = false;
+    m.pending_triggers = 0;
+  }
+  {
+    std::lock_guard lock(m.pose_mutex);
+    m.history.fill(PoseRecord{});
+  }
+  try {
+    m.thread = std::thread([&m] { m.RenderLoop(); });
+  } catch (const std::exception& e) {
+    return Status(ErrorCode::kIoError, std::string("sim could not start its thread: ") + e.what());
+  }
+  return Status::Ok();
+}
+
+Status SimBackend::StopDevice() {
+  Impl& m = *impl_;
+  {
+    std::lock_guard lock(m.control_mutex);
+    m.stop = true;
+  }
+  m.control.notify_all();
+  if (m.thread.joinable()) m.thread.join();
+  return Status::Ok();
+}
+
+void SimBackend::CloseDevice() {
+  impl_->renderer.reset();
+  impl_->scene.reset();
+}
+
+Result<Frame> SimBackend::WaitDeviceFrame(int timeout_ms) { return impl_->queue->Pop(timeout_ms); }
+
+Status SimBackend::SendTrigger() {
+  {
+    std::lock_guard lock(impl_->control_mutex);
+    ++impl_->pending_triggers;
+  }
+  impl_->control.notify_all();
+  return Status::Ok();
+}
+
+StreamStats SimBackend::DeviceStats() const {
+  StreamStats stats;
+  if (impl_->queue) stats.dropped = impl_->queue->dropped();
+  return stats;
+}
+
+std::shared_ptr<const Camera> DefaultSimCamera() {
+  static const std::shared_ptr<const Camera> camera = [] {
+    Eigen::Matrix3d K;
+    K << 1300.0, 0.0, 511.5, 0.0, 1300.0, 511.5, 0.0, 0.0, 1.0;
+    return std::make_shared<const HyperbolicCamera>(28.1, 23.4, K, Eigen::Matrix3d::Identity(),
+                                                    30.0);
+  }();
+  return camera;
+}
+
+Result<SimOptions> SimOptionsFromUri(const DeviceUri& uri) {
+  if (uri.scheme != "sim") {
+    return Status(ErrorCode::kInvalidArgument, "not a sim:// URI: '" + uri.text + "'");
+  }
+  if (!uri.target.empty()) {
+    return Status(ErrorCode::kInvalidArgument,
+                  "sim:// takes no target, got '" + uri.target + "' in '" + uri.text +
+                      "' (parameters go after '?': sim://?scene=room&noise=2&seed=0&fps=30)");
+  }
+  SimOptions options;
+  std::string unknown;
+  for (const auto& [key, value] : uri.params) {
+    if (key == "scene") {
+      if (value == "room") {
+        options.scene = SimOptions::Scene::kRoom;
+      } else if (value == "corridor") {
+        options.scene = SimOptions::Scene::kCorridor;
+      } else {
+        return Status(ErrorCode::kInvalidArgument,
+                      "sim:// parameter scene=" + value + ": expected room or corridor");
+      }
+    } else if (key == "noise") {
+      Result<double> v = ParseDouble(key, value, 0.0, kMaxNoise);
+      if (!v.ok()) return v.status();
+      options.noise_grey_levels = v.value();
+    } else if (key == "fps") {
+      Result<double> v = ParseDouble(key, value, 0.0, SimBackend::kMaxFrameRateHz);
+      if (!v.ok()) return v.status();
+      options.frame_rate_hz = v.value();
+    } else if (key == "seed") {
+      std::uint64_t seed = 0;
+      const auto [end, error] = std::from_chars(value.data(), value.data() + value.size(), seed);
+      if (error != std::errc() || end != value.data() + value.size() || value.empty()) {
+        return Status(ErrorCode::kInvalidArgument,
+                      "sim:// parameter seed=" + value + ": expected an integer in [0, 2^64)");
+      }
+      options.seed = seed;
+    } else {
+      unknown += (unknown.empty() ? "" : ", ") + key;
+    }
+  }
+  if (!unknown.empty()) {
+    return Status(ErrorCode::kInvalidArgument,
+                  "unknown sim:// parameter(s): " + unknown + " (known: scene, noise, seed, fps)");
+  }
+  return options;
+}
+
+Result<std::unique_ptr<Backend>> CreateSimBackend(const DeviceUri& uri) {
+  Result<SimOptions> options = SimOptionsFromUri(uri);
+  if (!options.ok()) return options.status();
+  return std::unique_ptr<Backend>(new SimBackend(uri.text, std::move(options.value())));
+}
+
+std::vector<DeviceInfo> ListSimDevices() {
+  return {{"sim://", "sim", "synthetic catadioptric camera"}};
+}
 
 }  // namespace omnipolar::capture
