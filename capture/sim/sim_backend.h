@@ -40,8 +40,9 @@ struct SimOptions {
   Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
   Eigen::Vector3d t = Eigen::Vector3d::Zero();
   // The device's own frame rate: what a request for 0 ("as fast as the device goes") gets and the
-  // highest it accepts. 0: unpaced, as fast as it renders.
-  double frame_rate_hz = 0.0;
+  // highest it accepts. 0: unpaced, as fast as it renders. 60 Hz, like a lab camera, so that an
+  // idle live view does not keep both cores busy; sim://?fps=0 lifts it.
+  double frame_rate_hz = 60.0;
   int render_threads = 2;  // threads rendering one frame; 0 = one per core
 };
 

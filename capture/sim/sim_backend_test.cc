@@ -87,7 +87,7 @@ TEST(SimBackend, ParsesItsUriParameters) {
   EXPECT_EQ(defaults->scene, SimOptions::Scene::kRoom);
   EXPECT_EQ(defaults->noise_grey_levels, 2.0);
   EXPECT_EQ(defaults->seed, 0u);
-  EXPECT_EQ(defaults->frame_rate_hz, 0.0);
+  EXPECT_EQ(defaults->frame_rate_hz, 60.0);
   EXPECT_EQ(defaults->camera, nullptr);
 
   Result<SimOptions> o =

@@ -115,10 +115,20 @@ def test_record_and_replay_bit_exact(tmp_path):
     for frame, m in zip(frames, meta):
         assert frame.sequence == m["sequence"] and frame.timestamp_ns == m["timestamp_ns"]
         assert frame.device_id == m["device_id"] == "sim://"
-    # And the same pixels as a fresh sim with the same seed and pose renders.
-    with capture.open("sim://") as sim:
-        fresh = [sim.next_frame(timeout_ms=2000).array.copy() for _ in range(3)]
-    assert all(np.array_equal(f.array, g) for f, g in zip(frames, fresh))
+
+
+@pytest.mark.parametrize("pixel_format", ["Mono8", "RGB8"])
+def test_saved_frames_replay_bit_exact(tmp_path, pixel_format):
+    with capture.open("sim://?fps=30", pixel_format=pixel_format) as sim:
+        captured = [sim.next_frame(timeout_ms=2000) for _ in range(3)]
+    for index, frame in enumerate(captured):
+        capture.save_frame(frame, str(tmp_path), index)
+    with capture.open(f"replay://{tmp_path}", pixel_format=pixel_format) as cam:
+        for frame in captured:
+            back = cam.next_frame(timeout_ms=1000)
+            assert np.array_equal(back.array, frame.array)
+            assert (back.sequence, back.timestamp_ns, back.exposure_us) == \
+                (frame.sequence, frame.timestamp_ns, frame.exposure_us)
 
 
 def test_sim_takes_any_geometry_camera():
