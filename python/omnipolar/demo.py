@@ -104,11 +104,23 @@ def run_demo(out_dir: Path, seed: int, noise_px: float, num_points: int,
     }
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "fig8.json").write_text(json.dumps(result, indent=1, allow_nan=True))
-    draw_figure(result, scene, chosen, out_dir / "fig8.png")
+    draw_figure(result, scene, render_views(cam, R, t), out_dir / "fig8.png")
     return result
 
 
-def draw_figure(result: dict, scene: dict, chosen: list[int], path: Path) -> None:
+def render_views(cam: op.HyperbolicCamera, R: np.ndarray, t: np.ndarray) -> list[np.ndarray]:
+    """The two views as the sim camera renders them (a textured room), as backgrounds."""
+    from omnipolar import capture
+
+    views = []
+    for pose in ((np.eye(3), np.zeros(3)), (R, t)):
+        with capture.open("sim://?noise=0", camera=cam, pose=pose, width=IMAGE_SIZE_PX,
+                          height=IMAGE_SIZE_PX) as sim:
+            views.append(sim.next_frame(timeout_ms=5000).array.copy())
+    return views
+
+
+def draw_figure(result: dict, scene: dict, views: list[np.ndarray], path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -118,12 +130,13 @@ def draw_figure(result: dict, scene: dict, chosen: list[int], path: Path) -> Non
     colours = ["tab:red", "tab:green", "tab:blue"]
     fig, axes = plt.subplots(1, 2, figsize=(13, 6.8))
     for ax, image in zip(axes, (1, 2)):
-        ax.set_facecolor("0.12")
-        ax.fill(rim[:, 0], rim[:, 1], color="0.82", zorder=0)
+        ax.imshow(views[image - 1], cmap="gray", vmin=0, vmax=255, alpha=0.55, zorder=0,
+                  extent=(-0.5, IMAGE_SIZE_PX - 0.5, IMAGE_SIZE_PX - 0.5, -0.5))
         ax.plot(np.append(rim[:, 0], rim[0, 0]), np.append(rim[:, 1], rim[0, 1]),
                 color="0.35", lw=1.2, label="mirror rim")
         u = scene[f"u{image}"]
-        ax.plot(u[:, 0], u[:, 1], ".", color="0.45", ms=4, label="correspondences")
+        ax.plot(u[:, 0], u[:, 1], ".", color="yellow", mec="k", mew=0.3, ms=5,
+                label="correspondences")
         ax.set_xlim(0, IMAGE_SIZE_PX)
         ax.set_ylim(IMAGE_SIZE_PX, 0)
         ax.set_aspect("equal")
