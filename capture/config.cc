@@ -5,19 +5,15 @@
 #include <sstream>
 
 namespace omnipolar::capture {
-namespace {
-
-void Invalid(Negotiation* n, const std::string& reason) {
-  n->validity = ConfigValidity::kInvalid;
-  n->notes.push_back(reason);
-}
-
-void Adjusted(Negotiation* n, const std::string& note) {
+void Adjust(Negotiation* n, std::string note) {
   if (n->validity == ConfigValidity::kValid) n->validity = ConfigValidity::kAdjusted;
-  n->notes.push_back(note);
+  n->notes.push_back(std::move(note));
 }
 
-}  // namespace
+void Refuse(Negotiation* n, std::string reason) {
+  n->validity = ConfigValidity::kInvalid;
+  n->notes.push_back(std::move(reason));
+}
 
 const char* ConfigValidityName(ConfigValidity validity) {
   switch (validity) {
@@ -36,17 +32,17 @@ Negotiation CheckCommonLimits(const CaptureConfig& requested) {
   Negotiation n;
   n.config = requested;
   const CaptureConfig& c = requested;
-  if (c.width < 0 || c.height < 0) Invalid(&n, "width and height must be >= 0 (0: default)");
-  if (c.offset_x < 0 || c.offset_y < 0) Invalid(&n, "offset_x and offset_y must be >= 0");
+  if (c.width < 0 || c.height < 0) Refuse(&n, "width and height must be >= 0 (0: default)");
+  if (c.offset_x < 0 || c.offset_y < 0) Refuse(&n, "offset_x and offset_y must be >= 0");
   if (!(c.frame_rate_hz >= 0.0) || !std::isfinite(c.frame_rate_hz)) {
-    Invalid(&n, "frame_rate_hz must be finite and >= 0 (0: as fast as the device goes)");
+    Refuse(&n, "frame_rate_hz must be finite and >= 0 (0: as fast as the device goes)");
   }
   if (c.exposure_us && !(*c.exposure_us > 0.0 && std::isfinite(*c.exposure_us))) {
-    Invalid(&n, "exposure_us must be finite and > 0");
+    Refuse(&n, "exposure_us must be finite and > 0");
   }
-  if (c.gain_db && !std::isfinite(*c.gain_db)) Invalid(&n, "gain_db must be finite");
+  if (c.gain_db && !std::isfinite(*c.gain_db)) Refuse(&n, "gain_db must be finite");
   if (c.buffer_count < 2 || c.buffer_count > 256) {
-    Invalid(&n, "buffer_count must be in [2, 256]");
+    Refuse(&n, "buffer_count must be in [2, 256]");
   }
   return n;
 }
@@ -58,7 +54,7 @@ int AdjustInt(const char* name, int value, int lo, int hi, int step, Negotiation
     std::ostringstream out;
     out << name << " " << value << " -> " << adjusted << " (range " << lo << ".." << hi
         << ", step " << step << ")";
-    Adjusted(negotiation, out.str());
+    Adjust(negotiation, out.str());
   }
   return adjusted;
 }
@@ -69,7 +65,7 @@ double AdjustDouble(const char* name, double value, double lo, double hi,
   if (adjusted != value) {
     std::ostringstream out;
     out << name << " " << value << " -> " << adjusted << " (range " << lo << ".." << hi << ")";
-    Adjusted(negotiation, out.str());
+    Adjust(negotiation, out.str());
   }
   return adjusted;
 }

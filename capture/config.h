@@ -41,7 +41,12 @@ const char* TriggerModeName(TriggerMode mode);
 // add their own limits on top. Returns kInvalid with the reasons, or kValid.
 Negotiation CheckCommonLimits(const CaptureConfig& requested);
 
-// Helpers for backends: clamp a value into [lo, hi] (to a multiple of `step` from lo), noting
+// Helpers for backends: record an adjustment (valid becomes adjusted) or a reason the request
+// cannot be met (invalid), as one line of the notes.
+void Adjust(Negotiation* negotiation, std::string note);
+void Refuse(Negotiation* negotiation, std::string reason);
+
+// Clamp a value into [lo, hi] (to a multiple of `step` from lo), noting
 // the change in `negotiation` and marking it adjusted.
 int AdjustInt(const char* name, int value, int lo, int hi, int step, Negotiation* negotiation);
 double AdjustDouble(const char* name, double value, double lo, double hi, Negotiation* negotiation);

@@ -1,5 +1,7 @@
 #include "capture/frame.h"
 
+#include <ctime>
+
 namespace omnipolar::capture {
 
 std::string_view PixelFormatName(PixelFormat format) {
@@ -29,6 +31,12 @@ int BytesPerPixel(PixelFormat format) {
 }
 
 int Channels(PixelFormat format) { return format == PixelFormat::kRGB8 ? 3 : 1; }
+
+std::int64_t MonotonicNowNs() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
 
 Frame AllocateFrame(int width, int height, PixelFormat format) {
   Frame frame;

@@ -40,6 +40,9 @@ struct Frame {
   std::size_t size_bytes() const { return stride_bytes * static_cast<std::size_t>(height); }
 };
 
+// Now on CLOCK_MONOTONIC, the clock of every frame timestamp.
+std::int64_t MonotonicNowNs();
+
 // A frame whose pixels live in a new buffer of width x height x bpp bytes (tight rows).
 Frame AllocateFrame(int width, int height, PixelFormat format);
 

@@ -6,12 +6,6 @@
 
 namespace omnipolar::capture {
 
-std::int64_t MonotonicNowNs() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
-
 void LinkWatchdog::Start(std::int64_t now_ns) {
   last_frame_ns_.store(now_ns);
   last_answer_ns_.store(now_ns);

@@ -11,6 +11,8 @@
 // a fake clock. Threading: every method is safe to call from any thread (atomics only).
 #pragma once
 
+#include "capture/frame.h"  // MonotonicNowNs
+
 #include <atomic>
 #include <cstdint>
 #include <optional>
@@ -47,8 +49,5 @@ class LinkWatchdog {
   std::atomic<bool> unresponsive_{false};
   mutable std::atomic<bool> silent_{false};
 };
-
-// CLOCK_MONOTONIC now, in nanoseconds.
-std::int64_t MonotonicNowNs();
 
 }  // namespace omnipolar::capture

@@ -19,16 +19,6 @@ namespace {
 // in whole microseconds cannot hit 30 Hz exactly.
 constexpr double kRateTolerance = 1e-4;
 
-void Adjust(Negotiation* n, std::string note) {
-  if (n->validity == ConfigValidity::kValid) n->validity = ConfigValidity::kAdjusted;
-  n->notes.push_back(std::move(note));
-}
-
-void Refuse(Negotiation* n, std::string reason) {
-  n->validity = ConfigValidity::kInvalid;
-  n->notes.push_back(std::move(reason));
-}
-
 std::string ErrorText(int negative_errno) { return std::strerror(-negative_errno); }
 
 Status CameraStatus(const std::string& what, int negative_errno) {

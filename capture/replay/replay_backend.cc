@@ -12,12 +12,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::int64_t MonotonicNs() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
-
 bool IsImage(const fs::path& p) {
   std::string ext = p.extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
@@ -94,7 +88,7 @@ class ReplayBackend : public Backend {
   Status StartDevice() override {
     next_ = 0;
     pending_triggers_ = 0;
-    started_ns_ = MonotonicNs();
+    started_ns_ = MonotonicNowNs();
     return Status::Ok();
   }
   Status StopDevice() override { return Status::Ok(); }
@@ -112,7 +106,7 @@ class ReplayBackend : public Backend {
                                                std::to_string(files_.size()) + " frames)");
       }
       next_ = 0;
-      started_ns_ = MonotonicNs();
+      started_ns_ = MonotonicNowNs();
     }
     Result<Frame> frame = Read(next_);
     if (!frame.ok()) {
@@ -151,7 +145,7 @@ class ReplayBackend : public Backend {
   // Keeps the recorded spacing: frame k is released at start + (t_k - t_0).
   void WaitForRecordedTime(const Frame& frame, int timeout_ms) const {
     const std::int64_t due = started_ns_ + (frame.timestamp_ns - first_.timestamp_ns);
-    const std::int64_t wait_ns = std::min<std::int64_t>(due - MonotonicNs(),
+    const std::int64_t wait_ns = std::min<std::int64_t>(due - MonotonicNowNs(),
                                                         std::int64_t{timeout_ms} * 1000000);
     if (wait_ns > 0) std::this_thread::sleep_for(std::chrono::nanoseconds(wait_ns));
   }

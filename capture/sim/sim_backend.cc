@@ -27,12 +27,6 @@ constexpr double kMaxNoise = 50.0;
 constexpr std::size_t kPoseHistory = 256;
 constexpr std::size_t kSparePerPool = 4;  // buffers kept for reuse beyond those in flight
 
-std::int64_t MonotonicNs() {
-  timespec ts;
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
-}
-
 SceneKind KindOf(SimOptions::Scene scene) {
   return scene == SimOptions::Scene::kCorridor ? SceneKind::kCorridor : SceneKind::kRoom;
 }
@@ -208,7 +202,7 @@ void SimBackend::Impl::RenderLoop() {
       } else {
         renderer->Render(R_now, t_now, frame.data, frame.stride_bytes, sequence, brightness);
       }
-      frame.timestamp_ns = MonotonicNs();  // the end of the "exposure": the image is complete
+      frame.timestamp_ns = MonotonicNowNs();  // the end of the "exposure": the image is complete
       frame.sequence = sequence;
       frame.device_id = uri;
       frame.complete = true;

@@ -50,16 +50,6 @@ Status IoctlStatus(unsigned long request, int error, const std::string& detail =
   return Status(ErrorCode::kIoError, message);
 }
 
-void Adjust(Negotiation* n, std::string note) {
-  if (n->validity == ConfigValidity::kValid) n->validity = ConfigValidity::kAdjusted;
-  n->notes.push_back(std::move(note));
-}
-
-void Refuse(Negotiation* n, std::string reason) {
-  n->validity = ConfigValidity::kInvalid;
-  n->notes.push_back(std::move(reason));
-}
-
 // The capabilities of the node that was opened (device_caps when the driver fills them).
 std::uint32_t NodeCaps(const v4l2_capability& cap) {
   return (cap.capabilities & V4L2_CAP_DEVICE_CAPS) ? cap.device_caps : cap.capabilities;
@@ -106,12 +96,6 @@ std::int32_t Fit(const Control& c, long long value) {
   v = c.minimum + (v - c.minimum + c.step / 2) / c.step * c.step;
   if (v > c.maximum) v -= c.step;
   return static_cast<std::int32_t>(v);
-}
-
-std::int64_t MonotonicNowNs() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
 }
 
 double RateHz(const v4l2_fract& interval) {
