@@ -4,6 +4,7 @@
 #include <Eigen/Dense>
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
+#include <optional>
 #include <sstream>
 
 #include "geometry/check.h"
@@ -46,7 +47,7 @@ using Lanes = double __attribute__((vector_size(32)));
 template <int kBlock>
 inline __attribute__((always_inline)) bool AccumulateBlocks(
     const double* x1, Eigen::Index stride1, const double* x2, Eigen::Index stride2,
-    Eigen::Index count, double* sums) {
+    const double* weights, Eigen::Index count, double* sums) {
   bool finite = true;
   for (Eigen::Index first = 0; first < count; first += kBlock) {
     const int rows = static_cast<int>(std::min<Eigen::Index>(kBlock, count - first));
@@ -54,8 +55,10 @@ inline __attribute__((always_inline)) bool AccumulateBlocks(
     for (int j = 0; j < rows; ++j) {
       const double* a = x1 + (first + j) * stride1;
       const double* b = x2 + (first + j) * stride2;
-      const double w = 1.0 / ((a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) *
-                              (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]));
+      const double row_weight = weights ? weights[first + j] : 1.0;
+      const double w = row_weight * row_weight /
+                       ((a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) *
+                        (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]));
       finite &= std::isfinite(w) && std::isfinite(a[0] + a[1] + a[2] + b[0] + b[1] + b[2]);
       for (int k = 0; k < 6; ++k) {
         beta[k][j] = w * b[kSym[k][0]] * b[kSym[k][1]];
@@ -82,26 +85,27 @@ inline __attribute__((always_inline)) bool AccumulateBlocks(
 // The same loop built for AVX2 + FMA and for the x86-64 baseline, chosen once at run time.
 __attribute__((target("avx2,fma"))) bool AccumulateAvx2(const double* x1, Eigen::Index s1,
                                                         const double* x2, Eigen::Index s2,
-                                                        Eigen::Index n, double* sums) {
+                                                        const double* weights, Eigen::Index n,
+                                                        double* sums) {
   // A minimal sample fills one short block instead of a quarter of a long one.
-  return n <= 8 ? AccumulateBlocks<8>(x1, s1, x2, s2, n, sums)
-                : AccumulateBlocks<kBlockRows>(x1, s1, x2, s2, n, sums);
+  return n <= 8 ? AccumulateBlocks<8>(x1, s1, x2, s2, weights, n, sums)
+                : AccumulateBlocks<kBlockRows>(x1, s1, x2, s2, weights, n, sums);
 }
 
 bool AccumulateBaseline(const double* x1, Eigen::Index s1, const double* x2, Eigen::Index s2,
-                        Eigen::Index n, double* sums) {
+                        const double* weights, Eigen::Index n, double* sums) {
   // A minimal sample fills one short block instead of a quarter of a long one.
-  return n <= 8 ? AccumulateBlocks<8>(x1, s1, x2, s2, n, sums)
-                : AccumulateBlocks<kBlockRows>(x1, s1, x2, s2, n, sums);
+  return n <= 8 ? AccumulateBlocks<8>(x1, s1, x2, s2, weights, n, sums)
+                : AccumulateBlocks<kBlockRows>(x1, s1, x2, s2, weights, n, sums);
 }
 
 Matrix9d NormalEquations(const Eigen::Ref<const RowMatrixX3d>& x1,
-                         const Eigen::Ref<const RowMatrixX3d>& x2) {
+                         const Eigen::Ref<const RowMatrixX3d>& x2, const double* weights) {
   static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   double sums[36] = {};
   const bool finite =
       (avx2 ? AccumulateAvx2 : AccumulateBaseline)(x1.data(), x1.outerStride(), x2.data(),
-                                                   x2.outerStride(), x1.rows(), sums);
+                                                   x2.outerStride(), weights, x1.rows(), sums);
   if (!finite) {
     for (Eigen::Index i = 0; i < x1.rows(); ++i) {
       const Eigen::Vector3d a = x1.row(i).transpose(), b = x2.row(i).transpose();
@@ -126,17 +130,15 @@ Matrix9d NormalEquations(const Eigen::Ref<const RowMatrixX3d>& x1,
   return AtA;
 }
 
-// The eigenvector of the smallest eigenvalue of the positive semi-definite AtA.
-Vector9d SmallestEigenvector(const Matrix9d& AtA) {
+// The eigenvector of the smallest eigenvalue of the positive semi-definite AtA; none when a
+// second eigenvalue is zero too (the data fit a family of matrices).
+std::optional<Vector9d> SmallestEigenvector(const Matrix9d& AtA) {
   const double trace = AtA.trace();
   const Eigen::LDLT<Matrix9d> ldlt(AtA + kShift * trace * Matrix9d::Identity());
   // Diagonal pivoting makes the factorisation rank-revealing for a semi-definite matrix.
   const Vector9d D = ldlt.vectorD();
   const int null_pivots = (D.array() <= kFamilyTolerance * D.maxCoeff()).count();
-  if (null_pivots >= 2) {
-    ThrowInvalid("the correspondences fit more than one essential matrix: the baseline is zero "
-                 "(a pure rotation, no epipolar geometry) or the points are degenerate");
-  }
+  if (null_pivots >= 2) return std::nullopt;
   // A dense start with no structure, so it is not orthogonal to the answer.
   Vector9d x;
   x << 0.61, -0.37, 0.82, 0.13, -0.95, 0.44, -0.29, 0.71, 0.58;
@@ -209,10 +211,22 @@ Eigen::Matrix3d EstimateEssential(const Eigen::Ref<const RowMatrixX3d>& x1, cons
     out << "the linear essential estimate needs >= 8 point pairs, got " << x1.rows();
     ThrowInvalid(out.str());
   }
-  const Matrix9d AtA = NormalEquations(x1, x2);
-  const Eigen::Matrix<double, 9, 1> e = SmallestEigenvector(AtA);
+  const std::optional<Eigen::Matrix3d> E = TryEstimateEssential(x1, x2);
+  if (!E) {
+    ThrowInvalid("the correspondences fit more than one essential matrix: the baseline is zero "
+                 "(a pure rotation, no epipolar geometry) or the points are degenerate");
+  }
+  return *E;
+}
+
+std::optional<Eigen::Matrix3d> TryEstimateEssential(const Eigen::Ref<const RowMatrixX3d>& x1,
+                                                    const Eigen::Ref<const RowMatrixX3d>& x2,
+                                                    const Eigen::VectorXd* weights) {
+  const std::optional<Vector9d> e =
+      SmallestEigenvector(NormalEquations(x1, x2, weights ? weights->data() : nullptr));
+  if (!e) return std::nullopt;
   Eigen::Matrix3d F;
-  F << e(0), e(1), e(2), e(3), e(4), e(5), e(6), e(7), e(8);
+  F << (*e)(0), (*e)(1), (*e)(2), (*e)(3), (*e)(4), (*e)(5), (*e)(6), (*e)(7), (*e)(8);
   return ProjectToEssential(F);
 }
 

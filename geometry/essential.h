@@ -4,6 +4,7 @@
 
 #include <Eigen/Core>
 #include <array>
+#include <optional>
 
 #include "geometry/camera.h"
 
@@ -27,6 +28,14 @@ Eigen::Matrix3d EssentialFromMotion(const Eigen::Matrix3d& R, const Eigen::Vecto
 // Also throws when the pairs fit a whole family of matrices (zero baseline: a pure rotation, or
 // another exact degeneracy); subtler degeneracies are for the robust estimator's consensus.
 Eigen::Matrix3d EstimateEssential(const Eigen::Ref<const RowMatrixX3d>& x1, const Eigen::Ref<const RowMatrixX3d>& x2);
+
+// The same estimate for callers that have checked their input (>= 8 finite, non-zero pairs of
+// equal count), such as a RANSAC loop: none for a degenerate sample, instead of throwing.
+// `weights` (one per pair, optional) scale each pair's equation, e.g. to turn its algebraic
+// error into pixels.
+std::optional<Eigen::Matrix3d> TryEstimateEssential(const Eigen::Ref<const RowMatrixX3d>& x1,
+                                                    const Eigen::Ref<const RowMatrixX3d>& x2,
+                                                    const Eigen::VectorXd* weights = nullptr);
 
 // The closest essential matrix (Frobenius) to F, scaled to unit norm.
 Eigen::Matrix3d ProjectToEssential(const Eigen::Matrix3d& F);

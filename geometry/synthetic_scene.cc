@@ -21,6 +21,11 @@ Eigen::Vector3d RandomDirection(std::mt19937_64& rng) {
   return d.normalized();
 }
 
+bool OnSensor(const Eigen::Vector2d& u, const SceneOptions& options) {
+  return (options.image_width_px <= 0 || (u.x() >= 0.0 && u.x() < options.image_width_px)) &&
+         (options.image_height_px <= 0 || (u.y() >= 0.0 && u.y() < options.image_height_px));
+}
+
 // A pixel with noise that still back-projects to the mirror.
 bool Noisy(const Camera& cam, const Eigen::Vector2d& u, double sigma, std::mt19937_64& rng,
            Eigen::Vector2d* out) {
@@ -71,13 +76,14 @@ SyntheticScene MakeSyntheticScene(const Camera& cam1, const Camera& cam2, const 
     const Eigen::Vector3d X2 = motion.R * (X1 - motion.t);
     Eigen::Vector2d p1, p2, n1, n2;
     if (!cam1.Project(X1, &p1) || !cam2.Project(X2, &p2)) continue;
+    if (!OnSensor(p1, options) || !OnSensor(p2, options)) continue;
     if (!Noisy(cam1, p1, options.noise_px, rng, &n1)) continue;
     const bool is_inlier = unit(rng) >= options.outlier_fraction;
     if (is_inlier) {
       if (!Noisy(cam2, p2, options.noise_px, rng, &n2)) continue;
     } else {
       // An outlier is the image of a random direction: somewhere on the mirror, unrelated to X.
-      if (!cam2.Project(RandomDirection(rng), &n2)) continue;
+      if (!cam2.Project(RandomDirection(rng), &n2) || !OnSensor(n2, options)) continue;
     }
     X.push_back(X1);
     u1t.push_back(p1), u2t.push_back(p2), u1n.push_back(n1), u2n.push_back(n2);

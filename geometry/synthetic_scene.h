@@ -17,6 +17,10 @@ struct SceneOptions {
   double noise_px = 0.0;            // standard deviation of Gaussian noise on every pixel
   double outlier_fraction = 0.0;    // share of pairs whose u2 is replaced by a random image point
   std::uint64_t seed = 0;
+  // The sensor: pixels outside [0, width) x [0, height) are not observed (0 = no bound; the
+  // sphere model, for one, images almost the whole sphere onto an unbounded plane).
+  int image_width_px = 0;
+  int image_height_px = 0;
   void Check() const;  // throws std::invalid_argument on an impossible option
 };
 

@@ -14,6 +14,7 @@
 #include "geometry/conic.h"
 #include "geometry/epipolar.h"
 #include "geometry/essential.h"
+#include "geometry/robust_essential.h"
 #include "geometry/synthetic_scene.h"
 
 namespace omnipolar::python {
@@ -194,6 +195,43 @@ void BindEssential(nb::module_& m) {
         "(R, unit t, votes): the decomposition of E under which most bearing pairs lie in front "
         "of both cameras.");
 
+  m.def("estimate_essential_robust",
+        [](nb::handle u1, nb::handle u2, const Camera& cam1, const Camera& cam2,
+           double threshold_px, double confidence, int max_iterations, std::uint64_t seed)
+            -> nb::object {
+          const Points p1 = AsPoints(u1, 2, "u1"), p2 = AsPoints(u2, 2, "u2");
+          RansacOptions options;
+          options.threshold_px = threshold_px;
+          options.confidence = confidence;
+          options.max_iterations = max_iterations;
+          options.min_iterations = std::min(options.min_iterations, max_iterations);
+          options.seed = seed;
+          std::optional<RobustEssential> r;
+          {
+            nb::gil_scoped_release release;
+            r = EstimateEssentialRansac(p1.rows<2>(), p2.rows<2>(), cam1, cam2, options);
+          }
+          if (!r) {
+            ThrowInvalid("no essential matrix has 8 inliers: too few pairs on the mirrors agree "
+                         "(mostly outliers, or degenerate motion)");
+          }
+          nb::dict out;
+          out["E"] = MatrixToNumpy(r->E);
+          out["R"] = MatrixToNumpy(r->motion.R);
+          out["t"] = ToNumpy(r->motion.t, {3});
+          out["inliers"] = nb::module_::import_("numpy").attr("array")(r->inliers, "bool");
+          out["num_inliers"] = r->num_inliers;
+          out["residuals_px"] = ToNumpy(r->residuals_px, {static_cast<size_t>(r->residuals_px.size())});
+          out["iterations"] = r->iterations;
+          out["depth_votes"] = r->depth_votes;
+          return out;
+        },
+        "u1"_a, "u2"_a, "cam1"_a, "cam2"_a, "threshold_px"_a = 2.0, "confidence"_a = 0.999,
+        "max_iterations"_a = 10000, "seed"_a = 0,
+        "Robust E from (N,2) pixel pairs: RANSAC with local optimisation over bearings, scored by "
+        "the larger distance (px) of each pair from its two epipolar conics. Returns a dict: E, "
+        "R, t (unit), inliers (bool), num_inliers, residuals_px, iterations, depth_votes.");
+
   m.def("decompose_essential",
         [](nb::handle E) {
           std::vector<std::pair<OutArray, OutArray>> out;
@@ -276,7 +314,7 @@ void BindSyntheticScene(nb::module_& m) {
   m.def("synthetic_scene",
         [](const Camera& cam1, const Camera& cam2, nb::handle R, nb::handle t, int num_points,
            double noise_px, double outlier_fraction, std::uint64_t seed, double min_distance_mm,
-           double max_distance_mm) {
+           double max_distance_mm, std::optional<std::pair<int, int>> image_size) {
           SceneOptions options;
           options.num_points = num_points;
           options.noise_px = noise_px;
@@ -284,6 +322,10 @@ void BindSyntheticScene(nb::module_& m) {
           options.seed = seed;
           options.min_distance_mm = min_distance_mm;
           options.max_distance_mm = max_distance_mm;
+          if (image_size) {
+            options.image_width_px = image_size->first;
+            options.image_height_px = image_size->second;
+          }
           const Motion motion{AsMatrix3(R, "R"), AsVector3(t, "t")};
           const SyntheticScene s = MakeSyntheticScene(cam1, cam2, motion, options);
           nb::dict out;
@@ -300,9 +342,10 @@ void BindSyntheticScene(nb::module_& m) {
         },
         "cam1"_a, "cam2"_a, "R"_a, "t"_a, "num_points"_a = 100, "noise_px"_a = 0.0,
         "outlier_fraction"_a = 0.0, "seed"_a = 0, "min_distance_mm"_a = 1000.0,
-        "max_distance_mm"_a = 5000.0,
+        "max_distance_mm"_a = 5000.0, "image_size"_a = nb::none(),
         "A two-view scene with ground truth: points around camera 1 imaged by both cameras "
-        "(X2 = R (X1 - t)), Gaussian pixel noise and outliers in u2. Returns a dict of arrays: "
+        "(X2 = R (X1 - t)) inside image_size (w, h) px when given, Gaussian pixel noise and "
+        "outliers in u2. Returns a dict of arrays: "
         "R, t, X1, u1, u2 (observed), u1_true, u2_true, inlier.");
 }
 

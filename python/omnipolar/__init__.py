@@ -19,6 +19,7 @@ from omnipolar._core import (
     epipoles,
     essential_from_motion,
     estimate_essential,
+    estimate_essential_robust,
     select_motion,
     synthetic_scene,
 )
@@ -39,6 +40,7 @@ __all__ = [
     "epipoles",
     "essential_from_motion",
     "estimate_essential",
+    "estimate_essential_robust",
     "select_motion",
     "synthetic_scene",
 ]

@@ -175,3 +175,25 @@ def test_scene_outliers_and_noise():
     assert 0.85 < noise.std() < 1.15
     with pytest.raises(ValueError, match="outlier_fraction"):
         op.synthetic_scene(cam, cam, R, t, outlier_fraction=1.5)
+
+
+def test_robust_estimate_among_outliers(motion):
+    cam = CAMERAS["hyperbolic"]()
+    R, t = motion
+    scene = op.synthetic_scene(cam, cam, R, t, num_points=200, noise_px=0.5,
+                               outlier_fraction=0.4, seed=11, image_size=(1024, 1024))
+    result = op.estimate_essential_robust(scene["u1"], scene["u2"], cam, cam, threshold_px=2.0,
+                                          seed=1)
+    truth = scene["inlier"]
+    found = result["inliers"]
+    assert found.dtype == bool and found.shape == truth.shape
+    assert (found & truth).sum() >= 0.95 * truth.sum()
+    assert (found & ~truth).sum() <= 0.05 * truth.sum()
+    assert sign_free(result["E"], op.essential_from_motion(R, t)) < 2e-2
+    angle = np.degrees(np.arccos(np.clip((np.trace(result["R"].T @ R) - 1) / 2, -1, 1)))
+    assert angle < 0.5
+    assert (result["residuals_px"][found] < 2.0).all()
+    with pytest.raises(ValueError, match=">= 8 point pairs"):
+        op.estimate_essential_robust(scene["u1"][:7], scene["u2"][:7], cam, cam)
+    with pytest.raises(ValueError, match="threshold_px"):
+        op.estimate_essential_robust(scene["u1"], scene["u2"], cam, cam, threshold_px=0.0)

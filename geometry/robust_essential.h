@@ -1,0 +1,49 @@
+// Robust E between two catadioptric images: RANSAC with local optimisation over bearings on
+// the whole sphere (no hemisphere restriction), scored in pixels.
+//
+// A hypothesis comes from 8 random pairs (the paper's linear solver); each pair is scored by the
+// larger of two first-order distances, u2 from the epipolar conic of u1 in image 2 and u1 from
+// the conic of u2 in image 1, with the truncated quadratic cost of MSAC. A new best model is
+// refined by the linear TLSQ on its inliers, each equation weighted to pixels under the current
+// model, until its cost stops falling (the local optimisation); the iteration count adapts to the inlier ratio for the asked confidence.
+// The motion is then chosen among the four decompositions of E by the vote on positive depth.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include "geometry/camera.h"
+#include "geometry/essential.h"
+
+namespace omnipolar {
+
+struct RansacOptions {
+  double threshold_px = 2.0;    // inlier if both conic distances are below it
+  double confidence = 0.999;    // probability of drawing one all-inlier sample
+  int min_iterations = 20;
+  int max_iterations = 10000;
+  int local_iterations = 5;     // TLSQ refinements of each new best model, at most
+  std::uint64_t seed = 0;
+  void Check() const;           // throws std::invalid_argument on an impossible option
+};
+
+struct RobustEssential {
+  Eigen::Matrix3d E;            // unit Frobenius norm
+  Motion motion;                // R and unit t, chosen by the positive-depth vote
+  int depth_votes = 0;          // inliers in front of both cameras under `motion`
+  std::vector<bool> inliers;
+  int num_inliers = 0;
+  Eigen::VectorXd residuals_px; // per pair, the larger conic distance (NaN where not imaged)
+  int iterations = 0;
+};
+
+// Throws std::invalid_argument on mismatched counts, fewer than 8 pairs or non-finite pixels.
+// Returns nothing when no model has 8 inliers (too few inliers, or degenerate data).
+std::optional<RobustEssential> EstimateEssentialRansac(const Eigen::Ref<const RowMatrixX2d>& u1,
+                                                       const Eigen::Ref<const RowMatrixX2d>& u2,
+                                                       const Camera& cam1, const Camera& cam2,
+                                                       const RansacOptions& options);
+
+}  // namespace omnipolar
