@@ -44,13 +44,23 @@ class Scorer {
                     SampsonPx(map1_.Apply(n1), obs_.u1(i, 0), obs_.u1(i, 1)));
   }
 
-  // MSAC cost and inlier count; NaN residuals (an epipole) count as outliers.
-  double Cost(const Eigen::Matrix3d& E, int* inliers) const {
+  // MSAC cost and inlier count; NaN residuals (an epipole) count as outliers. Stops once the
+  // cost passes `bound` (a hypothesis worse than the best so far): it can only grow. A pair
+  // whose first distance is past the threshold is an outlier whatever its second one is.
+  double Cost(const Eigen::Matrix3d& E, int* inliers,
+              double bound = std::numeric_limits<double>::infinity()) const {
     double cost = 0.0;
     *inliers = 0;
-    for (Eigen::Index i = 0; i < obs_.x1.rows(); ++i) {
-      const double r = Residual(E, i);
-      const double r2 = r * r;
+    for (Eigen::Index i = 0; i < obs_.x1.rows() && cost < bound; ++i) {
+      const Eigen::Vector3d n2 = E * obs_.x1.row(i).transpose();
+      const double d2 = SampsonPx(map2_.Apply(n2), obs_.u2(i, 0), obs_.u2(i, 1));
+      if (!(d2 * d2 < threshold2_)) {
+        cost += threshold2_;
+        continue;
+      }
+      const Eigen::Vector3d n1 = E.transpose() * obs_.x2.row(i).transpose();
+      const double d1 = SampsonPx(map1_.Apply(n1), obs_.u1(i, 0), obs_.u1(i, 1));
+      const double r2 = std::max(d1 * d1, d2 * d2);
       if (r2 < threshold2_) {
         cost += r2;
         ++*inliers;
@@ -187,7 +197,7 @@ std::optional<RobustEssential> EstimateEssentialRansac(const Eigen::Ref<const Ro
     std::optional<Eigen::Matrix3d> E = Fit(obs, sample);
     if (!E) continue;
     int inliers = 0;
-    double cost = scorer.Cost(*E, &inliers);
+    double cost = scorer.Cost(*E, &inliers, best_cost);
     if (cost >= best_cost) continue;
     // Local optimisation: TLSQ on the inliers while it lowers the cost.
     for (int lo = 0; lo < options.local_iterations; ++lo) {
