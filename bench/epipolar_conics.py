@@ -15,11 +15,7 @@ import numpy as np
 
 import omnipolar as op
 from bench_common import pin_to_one_core
-
-
-def paper_camera() -> op.HyperbolicCamera:
-    K = np.array([[1300.0, 0.0, 511.5], [0.0, 1300.0, 511.5], [0.0, 0.0, 1.0]])
-    return op.HyperbolicCamera(a=28.1, b=23.4, K=K, rim_radius=30.0)
+from omnipolar.demo import paper_camera
 
 
 def numpy_conics(E: np.ndarray, u1: np.ndarray, cam: op.HyperbolicCamera) -> np.ndarray:

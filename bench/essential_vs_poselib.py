@@ -7,17 +7,12 @@ bench/setup.sh), same bearings, same process, one core. Also prints the accuracy
 from __future__ import annotations
 
 import argparse
-import math
 
 import numpy as np
 
 import omnipolar as op
-from bench_common import pin_to_one_core, time_per_call_s
-
-
-def paper_camera() -> op.HyperbolicCamera:
-    K = np.array([[1300.0, 0.0, 511.5], [0.0, 1300.0, 511.5], [0.0, 0.0, 1.0]])
-    return op.HyperbolicCamera(a=28.1, b=23.4, K=K, rim_radius=30.0)
+from bench_common import bench_motion, pin_to_one_core, time_per_call_s
+from omnipolar.demo import paper_camera
 
 
 def sign_free_error(E: np.ndarray, E_true: np.ndarray) -> float:
@@ -39,10 +34,7 @@ def main() -> None:
     pin_to_one_core()
 
     cam = paper_camera()
-    angle = math.radians(20.0)
-    R = np.array([[math.cos(angle), math.sin(angle), 0], [-math.sin(angle), math.cos(angle), 0],
-                  [0, 0, 1.0]])
-    t = np.array([300.0, 50.0, 20.0])
+    R, t = bench_motion()
     E_true = op.essential_from_motion(R, t)
 
     print(f"estimate_essential vs poselib {poselib.__version__} essential_matrix_8pt, one core, "

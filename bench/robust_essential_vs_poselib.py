@@ -16,24 +16,12 @@ import time
 import numpy as np
 
 import omnipolar as op
-from bench_common import pin_to_one_core
+from bench_common import bench_motion, pin_to_one_core
+from omnipolar.demo import angle_deg, paper_camera, rotation_error_deg
 
 VIRTUAL_F = 1000.0
 CONE_DEG = 75.0
 FLIP = np.diag([1.0, -1.0, -1.0])  # the mirror looks down -z; the pinhole looks along +z
-
-
-def paper_camera() -> op.HyperbolicCamera:
-    K = np.array([[1300.0, 0.0, 511.5], [0.0, 1300.0, 511.5], [0.0, 0.0, 1.0]])
-    return op.HyperbolicCamera(a=28.1, b=23.4, K=K, rim_radius=30.0)
-
-
-def rotation_error_deg(A, B):
-    return math.degrees(math.acos(np.clip((np.trace(A.T @ B) - 1) / 2, -1, 1)))
-
-
-def angle_deg(a, b):
-    return math.degrees(math.acos(np.clip(a @ b / (np.linalg.norm(a) * np.linalg.norm(b)), -1, 1)))
 
 
 def pinhole_points(d):
@@ -54,10 +42,7 @@ def main() -> None:
         raise SystemExit("poselib is missing: run bench/setup.sh (it installs poselib==2.0.5)")
     pin_to_one_core()
     cam = paper_camera()
-    angle = math.radians(20.0)
-    R = np.array([[math.cos(angle), math.sin(angle), 0], [-math.sin(angle), math.cos(angle), 0],
-                  [0, 0, 1.0]])
-    t = np.array([300.0, 50.0, 20.0])
+    R, t = bench_motion()
     pinhole = {"model": "PINHOLE", "width": 4000, "height": 4000,
                "params": [VIRTUAL_F, VIRTUAL_F, 0.0, 0.0]}
     rows = {"omnipolar": [], "poselib": []}
