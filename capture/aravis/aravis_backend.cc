@@ -135,6 +135,9 @@ struct StreamSession {
   // A buffer that will not be delivered: counted once per frame, and given back.
   void Reject(ArvBuffer* buffer) {
     const guint64 id = arv_buffer_get_frame_id(buffer);
+    // The stream's first frame, even failed, is sequence 0: a failed first frame is a gap.
+    // Later failed ids are not fed (they can arrive out of order, which would rebase).
+    if (!unwrapper.started()) unwrapper.Next(id);
     if (std::find(recent_failed_ids.begin(), recent_failed_ids.end(), id + 1) ==
         recent_failed_ids.end()) {
       failures.fetch_add(1);

@@ -394,24 +394,36 @@ TEST_P(AravisPeerTest, LossyLinkCountsFailuresAndDeliversOnlyCompleteFrames) {
   ASSERT_NO_FATAL_FAILURE(OpenAndStart(config));
   int delivered = 0;
   std::uint64_t gaps = 0;
-  std::optional<std::uint64_t> last_sequence;
-  const auto start = Clock::now();
-  while (ElapsedMs(start) < 1500) {
+  std::uint64_t next_sequence = 0;  // sequences start at 0: a failed first frame is a gap too
+  auto take_frame = [&]() -> std::optional<Frame> {
     Result<Frame> frame = camera_->WaitFrame(1000);
-    ASSERT_TRUE(frame.ok()) << frame.status().ToString();
+    EXPECT_TRUE(frame.ok()) << frame.status().ToString();
+    if (!frame.ok()) return std::nullopt;
     ++delivered;
-    ASSERT_TRUE(PixelsMatch(peer(), frame.value(), config)) << "an incomplete frame was delivered";
-    if (last_sequence) gaps += frame->sequence - *last_sequence - 1;
-    last_sequence = frame->sequence;
-  }
+    EXPECT_TRUE(PixelsMatch(peer(), frame.value(), config)) << "an incomplete frame was delivered";
+    gaps += frame->sequence - next_sequence;
+    next_sequence = frame->sequence + 1;
+    return std::move(frame.value());
+  };
+  const auto start = Clock::now();
+  while (ElapsedMs(start) < 1500) ASSERT_TRUE(take_frame());
+  // Failures are counted when Aravis gives a buffer up, so every failure in this snapshot
+  // belongs to a frame whose leader came before it. Reading on until a frame that began after
+  // the snapshot puts each of those failed frames between two delivered ones, as a gap.
+  const std::int64_t snapshot_ns = MonotonicNowNs();
   const StreamStats s = camera_->stats();
+  const std::uint64_t gaps_before = gaps;
+  for (;;) {
+    std::optional<Frame> frame = take_frame();
+    ASSERT_TRUE(frame);
+    if (frame->timestamp_ns > snapshot_ns + 1'000'000) break;
+  }
   EXPECT_GT(delivered, 20);
   EXPECT_GT(s.failures, 0u);
   EXPECT_GT(s.missing_packets, 0u);
-  EXPECT_GT(gaps, 0u) << "failed frames leave gaps in the sequence";
-  // Every failed frame is a gap (a frame whose every packet was lost is a gap with no failure);
-  // the last frames may fail after the last delivered one.
-  EXPECT_GE(gaps + 2, s.failures) << "gaps " << gaps << ", failures " << s.failures;
+  EXPECT_GT(gaps_before, 0u) << "failed frames leave gaps in the sequence";
+  // A frame whose every packet was lost is a gap with no failure, hence >=.
+  EXPECT_GE(gaps, s.failures) << "gaps " << gaps << ", failures " << s.failures;
   std::printf("[ lossy    ] %d frames delivered, %llu failures, %llu missing packets, %llu gaps\n",
               delivered, static_cast<unsigned long long>(s.failures),
               static_cast<unsigned long long>(s.missing_packets),

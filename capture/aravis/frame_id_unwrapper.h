@@ -21,6 +21,7 @@ class FrameIdUnwrapper {
   std::uint64_t Next(std::uint64_t frame_id);
   // Frames the camera sent that never arrived (sum of the gaps so far).
   std::uint64_t missing() const { return missing_; }
+  bool started() const { return started_; }
   void Reset() { *this = FrameIdUnwrapper(); }
 
  private:
