@@ -2,7 +2,7 @@ cmake_minimum_required(VERSION 3.25)
 project(omnipolar VERSION 0.1.0 LANGUAGES CXX)
 
 # One CMake project builds the C++ libraries, their tests and, under scikit-build-core, the
-# Python extension. Layers (DESIGN.md §1): geometry -> capture, calib -> bindings.
+# Python extension. Layers (DESIGN.md §1): geometry -> capture, pipeline, calib -> bindings.
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
@@ -26,7 +26,8 @@ include(OmnipolarHelpers)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d)
+find_package(Ceres 2.1 REQUIRED)
 find_package(PkgConfig REQUIRED)
 
 # Hardware backends: each is ON when its library is found; a missing library turns it off with
@@ -59,6 +60,8 @@ endif()
 
 add_subdirectory(geometry)
 add_subdirectory(capture)
+add_subdirectory(pipeline)
+add_subdirectory(calib)
 
 if(OMNIPOLAR_PYTHON)
   add_subdirectory(python)

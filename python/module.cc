@@ -4,10 +4,20 @@
 namespace omnipolar::python {
 void BindGeometry(nanobind::module_& m);
 void BindCapture(nanobind::module_& m);
-}
+void BindFeatures(nanobind::module_& m);
+void BindRefine(nanobind::module_& m);
+void BindCalibRim(nanobind::module_& calib);
+void BindCalibModel(nanobind::module_& calib);
+}  // namespace omnipolar::python
 
 NB_MODULE(_core, m) {
   m.doc() = "omnipolar's C++ core: central catadioptric geometry (Svoboda & Pajdla, IJCV 2002).";
   omnipolar::python::BindGeometry(m);
   omnipolar::python::BindCapture(m);
+  omnipolar::python::BindFeatures(m);
+  omnipolar::python::BindRefine(m);
+  nanobind::module_ calib = m.def_submodule(
+      "calib", "Mirror-rim fit, the rendered pattern of Fig. 7, alignment and calibration.");
+  omnipolar::python::BindCalibRim(calib);
+  omnipolar::python::BindCalibModel(calib);
 }

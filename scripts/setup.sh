@@ -8,10 +8,11 @@ cd "$repo"
 apt_packages=(
   build-essential cmake ninja-build pkg-config git
   python3 python3-venv python3-dev
-  libeigen3-dev libgtest-dev libopencv-dev
+  libeigen3-dev libgtest-dev libopencv-dev libceres-dev
   libaravis-dev aravis-tools libusb-1.0-0-dev libglib2.0-dev
   libv4l-dev libcamera-dev
   iproute2 util-linux
+  chromium
 )
 
 as_root() { if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi; }

@@ -1,0 +1,8 @@
+"""omnipolar.calib: the mirror rim, the rendered pattern of Fig. 7, alignment, calibration.
+
+    from omnipolar import calib
+    rim = calib.fit_rim(image)   # .center (u, v), .radius, .center_sigma, .radius_sigma, .points
+"""
+
+from omnipolar.calib.board import *  # noqa: F401,F403  (checkerboard calibration, interop)
+from omnipolar.calib.rim import *  # noqa: F401,F403  (rim fit, pattern, alignment)
