@@ -1,0 +1,201 @@
+"""The devices of a lab bench: a camera on a rig, with the rig model that says where it is.
+
+    from omnipolar.lab import open_lab
+    with open_lab() as lab:                 # sim camera following a GRBL emulator on a pty
+        lab.home()
+        a = lab.capture()                   # Shot: image, position, timestamp_ns
+        lab.move(rail_mm=150, turntable_deg=15)
+        b = lab.capture()
+        R, t = lab.rig_motion(a.position, b.position)   # X2 = R (X1 - t), t in mm
+
+By default (no URIs) the camera is the simulator, the rig a GRBL 1.1 emulator on a real
+pseudo-terminal driven through the real GrblRig driver, and the simulator's pose follows the
+position the rig *reports*, through the rig model: the pair then has a known ground-truth
+motion, and everything between the user and the rig is the code a real bench runs. With a real
+camera (``camera_uri``) the frames come from it and the rig model still gives the motion the
+rig reports. All calls are serialised by one lock (moves block until the rig is idle).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from omnipolar import capture
+from omnipolar.rig.grbl import GrblRig
+from omnipolar.rig.model import RigModel
+
+IMAGE_SIZE_PX = 1024
+SIM_URI = "sim://?scene=room&noise=1"
+RIG_AXES = {"x": "rail_mm", "a": "turntable_deg"}
+
+# The bench: a rail along the room's x axis carrying a turntable about the vertical, the
+# camera's viewpoint 60 mm off the turntable axis with its mirror axis up. Sim world frame =
+# rig base frame.
+DEFAULT_RIG_MODEL = """
+[[joint]]
+name = "rail_mm"
+type = "prismatic"
+direction = [1.0, 0.0, 0.0]
+
+[[joint]]
+name = "turntable_deg"
+type = "revolute"
+axis = [0.0, 0.0, 1.0]
+point_mm = [0.0, 0.0, 0.0]
+
+[camera]
+viewpoint_mm = [60.0, 0.0, 0.0]
+mirror_axis = [0.0, 0.0, 1.0]
+x_axis = [1.0, 0.0, 0.0]
+"""
+# Emulator settings: fast moves (~0.5 m/s, 180 deg/s); X and A home towards their minimum
+# ($23 = 9), so the rail spans 0..600 mm and the turntable 0..360 deg.
+_EMULATOR_SETTINGS = {22: 1, 23: 9, 24: 6000.0, 25: 30000.0, 110: 30000.0, 113: 10800.0,
+                      120: 5000.0, 123: 5000.0, 130: 600.0, 133: 360.0}
+
+
+def default_camera():
+    """The paper's hyperbolic mirror (a = 28.1, b = 23.4 mm) filling a 1024 px frame."""
+    from omnipolar.demo import paper_camera
+
+    return paper_camera()
+
+
+@dataclass(frozen=True)
+class Shot:
+    """One captured frame and where the rig was when it was taken."""
+
+    image: np.ndarray                  # (H, W) uint8
+    position: dict[str, float]         # rig axis values, mm / degrees as their names say
+    timestamp_ns: int                  # CLOCK_MONOTONIC of the exposure
+    sequence: int = 0
+    meta: dict = field(default_factory=dict)
+
+
+class Lab:
+    """A camera (a capture Device), a rig (GrblRig) and the rig model linking them."""
+
+    def __init__(self, camera_uri: str | None = None, rig_url: str | None = None, *,
+                 camera=None, rig_model: RigModel | None = None,
+                 image_size: tuple[int, int] = (IMAGE_SIZE_PX, IMAGE_SIZE_PX)) -> None:
+        self.camera = camera if camera is not None else default_camera()
+        self.model = rig_model or RigModel.from_toml(DEFAULT_RIG_MODEL)
+        self.camera_uri = camera_uri or SIM_URI
+        self.simulated_camera = self.camera_uri.startswith("sim:")
+        self._lock = threading.RLock()
+        self._emulator = None
+        self._device = None
+        self._rig = None
+        try:
+            if rig_url is None:
+                from omnipolar.rig.emulators import GrblEmulator
+
+                self._emulator = GrblEmulator("XYZA", settings=_EMULATOR_SETTINGS).start()
+                rig_url = self._emulator.port
+            self.rig_url = rig_url
+            self._rig = GrblRig(rig_url, RIG_AXES, homing_timeout_s=30.0)
+            self._rig.connect()
+            width, height = image_size
+            self._device = capture.open(self.camera_uri, camera=self.camera,
+                                        width=width, height=height)
+        except BaseException:
+            self.close()
+            raise
+
+    # --- rig ---------------------------------------------------------------------------------
+
+    def home(self) -> dict[str, float]:
+        with self._lock:
+            return self._rig.home()
+
+    def move(self, **targets: float) -> dict[str, float]:
+        """Move to absolute axis values (e.g. rail_mm=150, turntable_deg=15); blocks until idle
+        and returns the position the rig reports."""
+        with self._lock:
+            self._rig.move_to(**targets)
+            return self._rig.wait_idle()
+
+    def stop(self) -> str:
+        with self._lock:
+            return self._rig.stop().value
+
+    def position(self) -> dict[str, float]:
+        with self._lock:
+            return self._rig.position()
+
+    def rig_motion(self, position_a: dict[str, float],
+                   position_b: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
+        """The motion (R, t mm) from rig position a to b: X_b = R (X_a - t)."""
+        return self.model.motion(position_a, position_b)
+
+    # --- camera ------------------------------------------------------------------------------
+
+    def capture(self, timeout_ms: int = 5000) -> Shot:
+        """A frame taken after the rig reports where it is (the sim renders from that pose)."""
+        with self._lock:
+            position = self._rig.position()
+            if self.simulated_camera:
+                self._device.set_pose(*self._sim_pose(position))
+                frame = self._fresh_frame(timeout_ms)
+            else:
+                frame = self._fresh_frame(timeout_ms)
+            return Shot(image=frame.array.copy(), position=position,
+                        timestamp_ns=frame.timestamp_ns, sequence=frame.sequence)
+
+    def live_frame(self, timeout_ms: int = 1000) -> np.ndarray:
+        """The latest frame (for a live view), from the current rig pose."""
+        with self._lock:
+            if self.simulated_camera and self._rig.position_known:
+                self._device.set_pose(*self._sim_pose(self._rig.position()))
+            return self._device.next_frame(timeout_ms=timeout_ms).array.copy()
+
+    def status(self) -> dict:
+        with self._lock:
+            state = self._rig.state
+            return {"camera_uri": self.camera_uri, "rig_url": self.rig_url,
+                    "rig_state": state.value, "position_known": self._rig.position_known,
+                    "position": self._rig.position() if self._rig.position_known else None,
+                    "camera_stats": dict(self._device.stats()) if self._device else None}
+
+    def _sim_pose(self, position: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
+        # The sim wants X_cam = R (X_world - t); the model gives X_base = R_bc X_cam + F.
+        R_base_from_camera, viewpoint = self.model.camera_pose(position)
+        return R_base_from_camera.T, viewpoint
+
+    def _fresh_frame(self, timeout_ms: int):
+        """A frame exposed after now: frames already queued were taken at the old pose."""
+        after = time.monotonic_ns()
+        deadline = time.monotonic() + timeout_ms / 1000.0
+        while True:
+            left_ms = max(1, int((deadline - time.monotonic()) * 1000))
+            frame = self._device.next_frame(timeout_ms=left_ms)
+            if frame.timestamp_ns >= after:
+                return frame
+            if time.monotonic() > deadline:
+                raise capture.CaptureTimeout(f"no fresh frame within {timeout_ms} ms")
+
+    # --- lifetime ----------------------------------------------------------------------------
+
+    def close(self) -> None:
+        for part in ("_device", "_rig", "_emulator"):
+            thing = getattr(self, part, None)
+            if thing is not None:
+                try:
+                    thing.close()
+                finally:
+                    setattr(self, part, None)
+
+    def __enter__(self) -> Lab:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+
+def open_lab(camera_uri: str | None = None, rig_url: str | None = None, **options) -> Lab:
+    """A Lab on the named devices; by default the sim camera and an emulated GRBL rig."""
+    return Lab(camera_uri, rig_url, **options)
