@@ -15,8 +15,9 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     )
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
-    from omnipolar import capture_cli, demo
+    from omnipolar import capture_cli, demo, session
 
+    session.register(commands)
     demo.register(commands)
     capture_cli.register(commands)
     try:
@@ -25,6 +26,12 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
         rig_cli = None
     if rig_cli is not None:
         rig_cli.register(commands, argv)
+    try:
+        from omnipolar.service import cli as service_cli
+    except ImportError:  # the service needs FastAPI and uvicorn
+        service_cli = None
+    if service_cli is not None:
+        service_cli.register(commands)
     return parser
 
 

@@ -1,0 +1,219 @@
+"""The two-view pipeline: from a pair of catadioptric frames to E, the motion and the conics.
+
+    from omnipolar import pipeline
+    result = pipeline.estimate_pair(image_a, image_b, cam_a, cam_b, points=clicks)
+    result.R, result.t, result.inliers, result.conics, result.timings_ms
+    result.to_dict()                    # JSON-able
+
+Stages (each timed): features in the mirror annulus matched mutually with a ratio test
+(``op.match_features``, C++) -> robust E over bearings on the whole sphere scored in pixels
+(``op.estimate_essential_robust``) -> refinement of (R, t on the unit sphere) by Ceres on the
+inliers' pixel Sampson error, with its covariance (``op.refine_motion``) -> residuals, epipoles,
+conics and physical arcs under the refined motion. Manual correspondences (``matches=``, e.g.
+pairs a person clicked) skip the first stage and go through the same estimator.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+import omnipolar as op
+
+MIN_PAIRS = 8
+
+
+class PairError(ValueError):
+    """The pair gives no motion: too few matches, mostly outliers, or no baseline."""
+
+
+@dataclass(frozen=True)
+class PairOptions:
+    detector: str = "akaze"
+    ratio: float = 0.8
+    threshold_px: float = 2.0     # RANSAC inlier threshold, distance from the epipolar conics
+    loss_scale_px: float = 1.0    # Huber scale of the refinement
+    seed: int = 0
+    arc_samples: int = 256
+
+
+@dataclass
+class PairResult:
+    E: np.ndarray
+    R: np.ndarray
+    t: np.ndarray                        # unit: the direction of camera B's centre in A's frame
+    u_a: np.ndarray                      # (N, 2) px, every match
+    u_b: np.ndarray
+    inliers: np.ndarray                  # (N,) bool
+    residuals_px: np.ndarray             # (N,) larger of the two conic distances, refined E
+    covariance: np.ndarray               # (5, 5): rotation vector (rad), t tangent (rad)
+    sigma_rotation_deg: float
+    sigma_translation_deg: float
+    epipoles_a: np.ndarray               # (2, 2) px, images of +-t's line in A
+    epipoles_b: np.ndarray
+    points: np.ndarray                   # (M, 2) px in A, the points whose conics are given
+    conics: np.ndarray                   # (M, 3, 3) in B's pixels
+    conic_kinds: list[str]
+    arcs: list[np.ndarray]               # physical arcs in B, (K, 2) with NaN rows between pieces
+    manual: bool
+    timings_ms: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def num_inliers(self) -> int:
+        return int(self.inliers.sum())
+
+    @property
+    def median_residual_px(self) -> float:
+        return float(np.median(self.residuals_px[self.inliers]))
+
+    def to_dict(self) -> dict:
+        return {
+            "E": _listed(self.E), "R": _listed(self.R), "t": _listed(self.t),
+            "matches": int(len(self.u_a)), "num_inliers": self.num_inliers,
+            "inliers": [bool(v) for v in self.inliers],
+            "u_a": _listed(self.u_a), "u_b": _listed(self.u_b),
+            "residuals_px": _listed(self.residuals_px),
+            "median_residual_px": self.median_residual_px,
+            "covariance": _listed(self.covariance),
+            "sigma_rotation_deg": self.sigma_rotation_deg,
+            "sigma_translation_deg": self.sigma_translation_deg,
+            "epipoles_a": _listed(self.epipoles_a), "epipoles_b": _listed(self.epipoles_b),
+            "points": _listed(self.points), "conics": _listed(self.conics),
+            "conic_kinds": list(self.conic_kinds), "arcs": [_listed(a) for a in self.arcs],
+            "manual": self.manual, "timings_ms": dict(self.timings_ms),
+        }
+
+
+def estimate_pair(image_a: np.ndarray | None, image_b: np.ndarray | None, cam_a, cam_b, *,
+                  matches: tuple[np.ndarray, np.ndarray] | None = None,
+                  points: np.ndarray | None = None, options: PairOptions | None = None,
+                  progress: Callable[[str, float], None] | None = None) -> PairResult:
+    """E, (R, t), inliers, covariance and conics for a frame pair. ``matches`` (u_a, u_b),
+    each (N, 2) px, replaces feature matching (the images may then be None). ``points``: (M, 2)
+    px in image A whose conics and arcs in B are returned. ``progress(stage, fraction)`` is
+    called as the stages finish."""
+    options = options or PairOptions()
+    report = progress or (lambda stage, fraction: None)
+    timings: dict[str, float] = {}
+    start = time.perf_counter()
+
+    if matches is None:
+        if image_a is None or image_b is None:
+            raise ValueError("estimate_pair needs two images, or matches=(u_a, u_b)")
+        clock = time.perf_counter()
+        found = op.match_features(image_a, image_b, cam_a, cam_b, detector=options.detector,
+                                  ratio=options.ratio)
+        u_a, u_b = found["u1"], found["u2"]
+        timings["features"] = _ms_since(clock)
+    else:
+        u_a, u_b = _manual_matches(matches)
+        timings["features"] = 0.0
+    report("features", 0.25)
+    if len(u_a) < MIN_PAIRS:
+        raise PairError(f"{len(u_a)} matches, at least {MIN_PAIRS} are needed")
+
+    clock = time.perf_counter()
+    try:
+        robust = op.estimate_essential_robust(u_a, u_b, cam_a, cam_b,
+                                              threshold_px=options.threshold_px,
+                                              seed=options.seed)
+    except ValueError as error:
+        raise PairError(f"robust E failed on {len(u_a)} matches: {error}") from error
+    timings["robust"] = _ms_since(clock)
+    report("robust", 0.5)
+
+    clock = time.perf_counter()
+    inliers = robust["inliers"]
+    refined = op.refine_motion(robust["R"], robust["t"], u_a[inliers], u_b[inliers], cam_a,
+                               cam_b, loss="huber", loss_scale_px=options.loss_scale_px)
+    E = refined["E"]
+    residuals = _pair_residuals(E, u_a, u_b, cam_a, cam_b)
+    inliers = residuals <= options.threshold_px
+    timings["refine"] = _ms_since(clock)
+    report("refine", 0.75)
+
+    clock = time.perf_counter()
+    R, t = refined["R"], refined["t"]
+    e_a, e_b = op.epipoles(E, cam_a, cam_b)
+    points = np.zeros((0, 2)) if points is None else _points(points, "points")
+    conics = (op.epipolar_conic(E, points, cam_a, cam_b) if len(points)
+              else np.zeros((0, 3, 3)))
+    kinds = [op.conic_kind(A) for A in conics]
+    arcs = [op.epipolar_arc(E, p, cam_a, cam_b, R=R, t=t, samples=options.arc_samples)
+            for p in points]
+    timings["conics"] = _ms_since(clock)
+    timings["total"] = _ms_since(start)
+    report("done", 1.0)
+    return PairResult(E=E, R=R, t=t, u_a=u_a, u_b=u_b, inliers=inliers, residuals_px=residuals,
+                      covariance=refined["covariance"],
+                      sigma_rotation_deg=refined["sigma_rotation_deg"],
+                      sigma_translation_deg=refined["sigma_translation_deg"],
+                      epipoles_a=e_a, epipoles_b=e_b, points=points, conics=conics,
+                      conic_kinds=kinds, arcs=arcs, manual=matches is not None,
+                      timings_ms=timings)
+
+
+def conic_for_point(E: np.ndarray, u_a, cam_a, cam_b, R: np.ndarray | None = None,
+                    t: np.ndarray | None = None, samples: int = 256) -> dict:
+    """The epipolar conic in image B of pixel u_a of image A, its kind, its physical arc (the
+    imaged part of the whole conic when R, t are not given) and B's epipoles."""
+    u = _points(u_a, "u_a").reshape(-1)
+    if u.shape != (2,):
+        raise ValueError(f"u_a must be one pixel (2,), got shape {np.shape(u_a)}")
+    conic = op.epipolar_conic(E, u, cam_a, cam_b)
+    return {"conic": conic, "kind": op.conic_kind(conic),
+            "arc": op.epipolar_arc(E, u, cam_a, cam_b, R=R, t=t, samples=samples),
+            "epipoles_b": op.epipoles(E, cam_a, cam_b)[1]}
+
+
+def _pair_residuals(E, u_a, u_b, cam_a, cam_b) -> np.ndarray:
+    """Per pair, the larger of the distances of u_b from the conic of u_a and of u_a from the
+    conic of u_b (px); infinite where a conic is not defined."""
+    forward = op.epipolar_conic(E, u_a, cam_a, cam_b)
+    backward = op.epipolar_conic(E.T, u_b, cam_b, cam_a)
+    d_b = np.array([op.conic_distance(A, u[None])[0] for A, u in zip(forward, u_b)])
+    d_a = np.array([op.conic_distance(A, u[None])[0] for A, u in zip(backward, u_a)])
+    residuals = np.maximum(d_a, d_b)
+    return np.where(np.isfinite(residuals), residuals, np.inf)
+
+
+def _manual_matches(matches) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        u_a, u_b = matches
+    except (TypeError, ValueError):
+        raise ValueError("matches must be a pair (u_a, u_b) of (N, 2) pixel arrays") from None
+    u_a, u_b = _points(u_a, "u_a"), _points(u_b, "u_b")
+    if len(u_a) != len(u_b):
+        raise ValueError(f"u_a and u_b must have as many rows, got {len(u_a)} and {len(u_b)}")
+    return u_a, u_b
+
+
+def _points(values, name: str) -> np.ndarray:
+    array = np.asarray(values, dtype=np.float64)
+    if array.ndim == 1 and array.shape == (2,):
+        array = array[None]
+    if array.ndim != 2 or array.shape[1] != 2:
+        raise ValueError(f"{name} must be (N, 2) pixels, got shape {array.shape}")
+    if not np.isfinite(array).all():
+        raise ValueError(f"{name} has non-finite values")
+    return array
+
+
+def _listed(array) -> list | float | None:
+    """A JSON-able copy: NaN and infinities become None."""
+    values = np.asarray(array, dtype=np.float64).tolist()
+    return _clean(values)
+
+
+def _clean(value):
+    if isinstance(value, list):
+        return [_clean(v) for v in value]
+    return value if math.isfinite(value) else None
+
+
+def _ms_since(clock: float) -> float:
+    return (time.perf_counter() - clock) * 1000.0
