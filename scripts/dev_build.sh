@@ -11,6 +11,9 @@ if [ ! -f "$build/build.ninja" ]; then
   cmake -S "$repo" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release -DBUILD_TESTING=ON \
     -DOMNIPOLAR_PYTHON=ON -DPython_EXECUTABLE="$repo/.venv/bin/python" >&2
 fi
+if [ $# -gt 0 ] && [ "${1#-}" = "$1" ]; then
+  set -- --target "$@"  # bare names are targets
+fi
 cmake --build "$build" "$@" >&2
 pkg="$build/pkg/omnipolar"
 rm -rf "$build/pkg"
