@@ -1,0 +1,143 @@
+#include "calib/alignment.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "calib/rim_fit.h"
+#include "calib/rim_synthetic.h"
+#include "geometry/test_cameras.h"
+
+namespace omnipolar {
+namespace {
+
+constexpr double kDeg = M_PI / 180.0;
+
+HyperbolicCamera PaperCamera() {
+  Eigen::Matrix3d K;
+  K << 1235.0, 0.0, 511.5, 0.0, 1235.0, 511.5, 0.0, 0.0, 1.0;
+  return HyperbolicCamera(28.1, 23.4, K, Eigen::Matrix3d::Identity(), 30.0);
+}
+
+Misplacement Truth() {
+  Misplacement m;
+  m.offset_mm = Eigen::Vector3d(0.3, -0.2, -0.4);
+  m.tilt_rad = Eigen::Vector2d(0.2 * kDeg, -0.1 * kDeg);
+  return m;
+}
+
+// Targets at known directions (elevations -50..+10 deg, every 30 deg of azimuth), seen by the
+// misplaced camera with `noise_px` of detection noise.
+void Features(const MisplacedCamera& cam, double noise_px, std::mt19937_64& rng,
+              AlignmentObservations* obs) {
+  std::normal_distribution<double> noise(0.0, noise_px);
+  std::vector<Eigen::Vector2d> px;
+  std::vector<Eigen::Vector3d> dirs;
+  for (double e = -50; e <= 10; e += 15) {
+    for (double a = 0; a < 360; a += 30) {
+      const Eigen::Vector3d d(std::cos(e * kDeg) * std::cos(a * kDeg),
+                              std::cos(e * kDeg) * std::sin(a * kDeg), std::sin(e * kDeg));
+      Eigen::Vector2d u;
+      if (!cam.ProjectDirection(d, &u)) continue;
+      px.push_back(u + Eigen::Vector2d(noise(rng), noise(rng)));
+      dirs.push_back(d);
+    }
+  }
+  obs->feature_pixels.resize(px.size(), 2);
+  obs->feature_directions.resize(px.size(), 3);
+  for (size_t i = 0; i < px.size(); ++i) {
+    obs->feature_pixels.row(i) = px[i].transpose();
+    obs->feature_directions.row(i) = dirs[i].transpose();
+  }
+}
+
+// The rim ellipse of the misplaced camera: fitted to its exact rim pixels.
+Ellipse RimEllipse(const MisplacedCamera& cam) {
+  const RowMatrixX2d rim = cam.RimPixels(720);
+  const auto circle = KasaCircle(rim);
+  const auto fit = GeometricEllipseFit(rim, *circle, 0.0);
+  return fit->ellipse;
+}
+
+TEST(Alignment, RimAndFeaturesRecoverOffsetAndTiltFromARenderedImage) {
+  const std::uint64_t seed = testing::SeedFromTestName();
+  SCOPED_TRACE("seed " + std::to_string(seed));
+  std::mt19937_64 rng(seed);
+  const HyperbolicCamera nominal = PaperCamera();
+  const MisplacedCamera truth(nominal, Truth());
+  // Render the misplaced camera's rim into an image and fit it, as on a live frame.
+  const Ellipse exact = RimEllipse(truth);
+  RimImageSpec spec;
+  spec.center = exact.center;
+  spec.semi_major = exact.semi_major, spec.semi_minor = exact.semi_minor;
+  spec.angle_rad = exact.angle_rad;
+  spec.seed = static_cast<unsigned>(seed);
+  RimOptions rim_options;
+  rim_options.fit_ellipse = true;
+  const auto rim = FitRim(RenderRimImage(spec), rim_options);
+  ASSERT_TRUE(rim && rim->ellipse);
+  AlignmentObservations obs;
+  obs.rim = rim->ellipse->ellipse;
+  // The rim fit's own sigma is ~0.01 px, but its radius carries a blur bias of a few 0.01 px
+  // (rim_fit_test.cc); 0.1 px per model sample keeps the covariance honest about that.
+  obs.rim_sigma_px = 0.1;
+  obs.feature_sigma_px = 0.2;
+  Features(truth, 0.2, rng, &obs);
+  ASSERT_GT(obs.feature_pixels.rows(), 40);
+  const AlignmentResult result = Align(nominal, obs);
+  ASSERT_TRUE(result.usable) << result.message;
+  const Misplacement& m = result.misplacement;
+  // Tolerances: 4 sigma of the reported covariance, which this test also checks is honest by
+  // being met; and absolute bounds an assembler cares about (0.05 mm, 0.03 deg).
+  for (int i = 0; i < 3; ++i) {
+    const double sigma = std::sqrt(result.covariance(i, i));
+    EXPECT_NEAR(m.offset_mm(i), Truth().offset_mm(i), std::max(4.0 * sigma, 1e-3)) << i;
+    EXPECT_NEAR(m.offset_mm(i), Truth().offset_mm(i), 0.05) << i;
+  }
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_NEAR(m.tilt_rad(i) / kDeg, Truth().tilt_rad(i) / kDeg, 0.03) << i;
+  }
+  EXPECT_LT(result.feature_rms_px, 0.4);
+  const auto advice = AlignmentAdvice(result);
+  ASSERT_FALSE(advice.empty());
+  EXPECT_NE(advice[0].find("towards the mirror"), std::string::npos) << advice[0];
+}
+
+// The rim alone fixes the axial offset but not lateral offset against tilt: the covariance
+// must say so (a large sigma), rather than report a precise wrong split.
+TEST(Alignment, RimAloneCannotSeparateShiftFromTilt) {
+  const HyperbolicCamera nominal = PaperCamera();
+  const MisplacedCamera truth(nominal, Truth());
+  AlignmentObservations obs;
+  obs.rim = RimEllipse(truth);
+  const AlignmentResult result = Align(nominal, obs);
+  ASSERT_TRUE(result.usable) << result.message;
+  EXPECT_NEAR(result.misplacement.offset_mm.z(), Truth().offset_mm.z(), 0.01);
+  // sigma of the lateral offset from the rim alone: at least 10x what features give (0.05 mm).
+  EXPECT_GT(std::sqrt(result.covariance(0, 0)), 0.5);
+}
+
+TEST(Alignment, AdviceNamesUnitsAndDirections) {
+  AlignmentResult r;
+  r.misplacement.offset_mm = Eigen::Vector3d(0.0, 0.25, -0.4);
+  r.misplacement.tilt_rad = Eigen::Vector2d(0.2 * kDeg, 0.0);
+  const auto advice = AlignmentAdvice(r);
+  ASSERT_EQ(advice.size(), 3u);
+  EXPECT_EQ(advice[0], "move the camera 0.40 mm towards the mirror");
+  EXPECT_EQ(advice[1], "move the camera 0.25 mm along -y");
+  EXPECT_EQ(advice[2], "tilt the camera -0.20 deg about x");
+  EXPECT_EQ(AlignmentAdvice(AlignmentResult{})[0], "aligned within tolerance");
+}
+
+TEST(Alignment, RefusesAParabolicCamera) {
+  Eigen::Matrix3d K;
+  K << 300, 0, 512, 0, 300, 512, 0, 0, 1;
+  const ParabolicCamera para(20.0, K, Eigen::Matrix3d::Identity(), 40.0);
+  AlignmentObservations obs;
+  obs.rim = Ellipse{{512, 512}, 400, 400, 0};
+  EXPECT_THROW(Align(para, obs), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace omnipolar

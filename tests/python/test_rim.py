@@ -1,0 +1,201 @@
+"""omnipolar.calib.fit_rim on synthetic images with known truth and on the real sets.
+
+Real-set truth was measured by hand (helper "rim", for issue 6): at 9-16 places round the rim
+where it is clearly visible I printed the grey profile along the image row (or column) that
+crosses it, read off the two plateau levels by eye, and took the pixel position where the
+profile passes half-way between them, interpolating between the two pixels either side. A
+circle fitted to those points (geometric least squares, in this file) is the truth; the
+tolerance is 3x the standard error of its centre (from the scatter of my readings, 0.2-0.6 px)
+plus a margin for the difference between "half-way" and the detector's steepest point on a
+two-step (bevelled) or JPEG-ringing edge. One image per set was measured; the other images of
+a set are checked for consistency (same camera, same rim).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from omnipolar import calib
+
+DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
+cv2 = pytest.importorskip("cv2")
+
+
+def circle_fit(points):
+    """Geometric circle fit (Gauss-Newton from Kasa): centre, radius, centre standard error."""
+    p = np.asarray(points, dtype=np.float64)
+    s = np.linalg.lstsq(np.c_[p, np.ones(len(p))], -(p**2).sum(1), rcond=None)[0]
+    c = -s[:2] / 2
+    r = np.sqrt(c @ c - s[2])
+    for _ in range(20):
+        d = p - c
+        n = np.hypot(*d.T)
+        J = np.c_[-d / n[:, None], -np.ones(len(p))]
+        step = np.linalg.lstsq(J, -(n - r), rcond=None)[0]
+        c, r = c + step[:2], r + step[2]
+    res = np.hypot(*(p - c).T) - r
+    cov = np.linalg.inv(J.T @ J) * (res @ res) / (len(p) - 3)
+    return c, r, np.sqrt(np.diag(cov)[:2])
+
+
+# (u, v) of the half-way crossing, read by hand from printed profiles (see module docstring).
+HAND = {
+    # img_para_001.pgm: full, sharp rim; the edge has a 2-3 px grey step (the mirror's bevel).
+    "mei": ("mei_paracatadioptric/img_para_001.pgm",
+            [(994.84, 521), (290.0, 521), (641, 169.2), (641, 874.9), (366.6, 300),
+             (916.5, 300), (310.7, 400), (973.7, 400), (308.6, 640), (973.8, 640),
+             (365.35, 742), (916.6, 742), (450, 225.5), (450, 817.7), (830, 222.9),
+             (830, 818.95)]),
+    # VMRImage0.jpg: rim cut by the top and bottom borders; sharp, JPEG ringing. Row 84 on the
+    # left was too ambiguous to read and is left out.
+    "vmr": ("ocamcalib_vmr/VMRImage0.jpg",
+            [(855.35, 84), (89.65, 234), (943.8, 234), (64.4, 384), (969.4, 384),
+             (90.25, 534), (943.5, 534), (177.7, 684), (855.2, 684)]),
+    # 5.jpg: low contrast (8-30 grey levels where the scene behind is dark), polarity changing
+    # round the rim; only rows with a readable step are used.
+    "gsoc": ("opencv_omnidir_gsoc/omnidir_images/5.jpg",
+             [(1065.8, 136), (157.2, 200), (1103.7, 200), (108.2, 350), (1153.3, 350),
+              (100.95, 436), (1161.05, 436), (104.9, 500), (1157.4, 500), (122.9, 586),
+              (1137.6, 586), (146.0, 650)]),
+}
+# The margin beyond 3 sigma of the hand fit: the detector takes the steepest point, my reading
+# the half-way point; on the mei bevel and the gsoc low-contrast edge they differ by up to
+# ~0.5 px on one side, which moves a centre by about half that.
+MARGIN_PX = {"mei": 0.3, "vmr": 0.2, "gsoc": 0.5}
+# Same camera, same rim: the spread allowed between the images of a set (JPEG and the scene
+# near the rim change the edge points; the cameras did not move).
+CONSISTENCY_PX = {"mei": 1.5, "vmr": 0.6, "gsoc": 1.2}
+SETS = {
+    "mei": sorted((DATA / "mei_paracatadioptric").glob("img_para_*.pgm")),
+    "vmr": sorted((DATA / "ocamcalib_vmr").glob("VMRImage*.jpg")),
+    "gsoc": sorted((DATA / "opencv_omnidir_gsoc" / "omnidir_images").glob("*.jpg")),
+}
+
+
+def grey(path):
+    image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    if image is None:
+        pytest.skip(f"real data missing: {path}")
+    return image
+
+
+@pytest.mark.parametrize("name", sorted(HAND))
+def test_real_rim_matches_the_hand_measured_circle(name):
+    path, points = HAND[name]
+    center, radius, sigma = circle_fit(points)
+    rim = calib.fit_rim(grey(DATA / path))
+    tolerance = 3.0 * sigma + MARGIN_PX[name]
+    error = np.abs(rim.center - center)
+    assert np.all(error < tolerance), (name, rim, center, radius, tolerance)
+    assert abs(rim.radius - radius) < 1.0, (name, rim.radius, radius)
+
+
+@pytest.mark.parametrize("name", sorted(SETS))
+def test_real_rim_is_the_same_in_every_image_of_a_set(name):
+    centers, radii = [], []
+    for path in SETS[name]:
+        rim = calib.fit_rim(grey(path))
+        centers.append(rim.center)
+        radii.append(rim.radius)
+    centers = np.array(centers)
+    assert len(centers) >= 10
+    spread = np.abs(centers - np.median(centers, axis=0)).max()
+    assert spread < CONSISTENCY_PX[name], (name, centers)
+    assert np.ptp(radii) < 2 * CONSISTENCY_PX[name], (name, radii)
+
+
+def test_real_partial_rim_uses_only_visible_arcs():
+    rim = calib.fit_rim(grey(SETS["vmr"][0]))
+    # The circle (radius ~452 about v ~384) leaves the 768-row frame: all points lie inside it
+    # and none on the top or bottom border.
+    assert rim.radius > 384
+    assert rim.points[:, 1].min() > 5 and rim.points[:, 1].max() < 762
+
+
+KIT = DATA / "kit_omnicam_stereo"
+
+
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_soft_vignetted_rim_is_refused_not_guessed(side):
+    # kit_omnicam_stereo: the mirror fades into the housing over 40-60 px and touches the
+    # border; there is no edge to locate to a pixel. At the default settings the detector must
+    # say so rather than return a circle through the vignetting.
+    image = grey(KIT / f"{side}_img_0000.png")
+    with pytest.raises(ValueError, match="no mirror rim found"):
+        calib.fit_rim(image)
+
+
+@pytest.mark.xfail(strict=True, reason="soft vignetted rim (kit): not solved; the looser "
+                   "settings find circles 30-50 px apart in the two images")
+def test_soft_vignetted_rim_with_loose_settings():
+    # Truth read by hand from a gamma-stretched view of left_img_0000.png: the mirror's edge
+    # against the housing at u ~ 10 and ~ 1386 on row 700, v ~ 16 on column 700; good to ~5 px.
+    image = grey(KIT / "left_img_0000.png")
+    rim = calib.fit_rim(image, smoothing_px=3.0, band_px=30, min_snr=2.0, inlier_px=3.0,
+                        min_inlier_fraction=0.08)
+    assert np.all(np.abs(rim.center - (698.0, 704.0)) < 10.0)
+
+
+# Synthetic: the rim is exactly the rendered circle (see calib.render_rim_image).
+# 0.05 px is the benchmark's target; 360 edge points scattered by 0.1-0.4 px give a centre
+# sigma of 0.01-0.03 px, so this allows ~2-5 sigma.
+SYNTHETIC_TOLERANCE_PX = 0.05
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_synthetic_full_rim(seed):
+    truth = np.array([509.3, 517.8])
+    image = calib.render_rim_image(1024, 1024, truth, 401.7, blur_px=1.8, noise_grey=4.0,
+                                   seed=seed)
+    rim = calib.fit_rim(image)
+    assert np.hypot(*(rim.center - truth)) < SYNTHETIC_TOLERANCE_PX
+    assert abs(rim.radius - 401.7) < 0.1
+    # The reported sigma means something: the error is within 5 sigma (plus rounding).
+    assert np.all(np.abs(rim.center - truth) < 5 * rim.center_sigma + 0.005)
+    assert rim.points.shape[1] == 2 and len(rim.points) > 300
+    assert rim.radius_sigma > 0
+
+
+def test_synthetic_partial_rim_and_rgb_input():
+    truth = np.array([516.0, 384.5])
+    image = calib.render_rim_image(1024, 768, truth, 452.0, blur_px=2.0, seed=4)
+    rim = calib.fit_rim(np.dstack([image] * 3))
+    assert np.hypot(*(rim.center - truth)) < 2 * SYNTHETIC_TOLERANCE_PX
+
+
+def test_synthetic_tilted_rim_gives_an_ellipse():
+    truth = np.array([505.0, 520.0])
+    image = calib.render_rim_image(1024, 1024, truth, 408.0, semi_minor=396.0, angle_rad=-0.4,
+                                   seed=6)
+    rim = calib.fit_rim(image, ellipse=True)
+    e = rim.ellipse
+    assert e is not None
+    assert np.hypot(*(e.center - truth)) < SYNTHETIC_TOLERANCE_PX
+    assert abs(e.semi_major - 408.0) < 0.1 and abs(e.semi_minor - 396.0) < 0.1
+    assert abs(e.angle_rad + 0.4) < 0.01
+    assert "Ellipse(" in repr(rim)
+
+
+def test_guess_skips_the_coarse_stage():
+    truth = np.array([500.0, 530.0])
+    image = calib.render_rim_image(1024, 1024, truth, 390.0, seed=8)
+    rim = calib.fit_rim(image, center=truth + 3.0, radius=393.0)
+    assert np.hypot(*(rim.center - truth)) < SYNTHETIC_TOLERANCE_PX
+
+
+def test_no_rim_and_bad_input_are_value_errors():
+    with pytest.raises(ValueError, match="no mirror rim found"):
+        calib.fit_rim(np.full((256, 256), 128, np.uint8))
+    with pytest.raises(ValueError, match="uint8"):
+        calib.fit_rim(np.zeros((256, 256)))
+    with pytest.raises(ValueError, match=r"\(H, W\)"):
+        calib.fit_rim(np.zeros((256, 256, 4), np.uint8))
+    with pytest.raises(ValueError, match="at least 32x32"):
+        calib.fit_rim(np.zeros((16, 16), np.uint8))
+    with pytest.raises(ValueError, match="num_rays"):
+        calib.fit_rim(np.zeros((256, 256), np.uint8), num_rays=2)
+    with pytest.raises(ValueError, match="radius given without center"):
+        calib.fit_rim(np.zeros((256, 256), np.uint8), radius=100.0)
