@@ -5,6 +5,7 @@ set(calib_headers)
 set(calib_test_sources)
 include(rim.cmake)        # mirror-rim detection and circle / ellipse fit; Fig. 7 pattern, alignment
 include(calibrate.cmake)  # checkerboard calibration of every model (Ceres), model conversion
+include(detect.cmake)     # checkerboard corners on catadioptric images
 
 if(NOT calib_sources)
   return()  # no part built yet

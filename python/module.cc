@@ -8,6 +8,7 @@ void BindFeatures(nanobind::module_& m);
 void BindRefine(nanobind::module_& m);
 void BindCalibRim(nanobind::module_& calib);
 void BindCalibModel(nanobind::module_& calib);
+void BindCalibDetect(nanobind::module_& calib);
 }  // namespace omnipolar::python
 
 NB_MODULE(_core, m) {
@@ -20,4 +21,5 @@ NB_MODULE(_core, m) {
       "calib", "Mirror-rim fit, the rendered pattern of Fig. 7, alignment and calibration.");
   omnipolar::python::BindCalibRim(calib);
   omnipolar::python::BindCalibModel(calib);
+  omnipolar::python::BindCalibDetect(calib);
 }

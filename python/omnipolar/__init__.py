@@ -11,6 +11,7 @@ from omnipolar._core import (
     HyperbolicCamera,
     ParabolicCamera,
     UnifiedCamera,
+    annulus_mask,
     conic_distance,
     conic_kind,
     decompose_essential,
@@ -20,6 +21,7 @@ from omnipolar._core import (
     essential_from_motion,
     estimate_essential,
     estimate_essential_robust,
+    match_features,
     select_motion,
     synthetic_scene,
 )
@@ -32,6 +34,7 @@ __all__ = [
     "HyperbolicCamera",
     "ParabolicCamera",
     "UnifiedCamera",
+    "annulus_mask",
     "conic_distance",
     "conic_kind",
     "decompose_essential",
@@ -41,6 +44,7 @@ __all__ = [
     "essential_from_motion",
     "estimate_essential",
     "estimate_essential_robust",
+    "match_features",
     "select_motion",
     "synthetic_scene",
 ]
