@@ -1,0 +1,47 @@
+// One Ceres stage of the calibration: the board-corner residuals of every view over a shared
+// intrinsics block (calibrate_residual.h) and one pose block per view.
+#pragma once
+
+#include <array>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "calib/calibrate.h"
+
+namespace omnipolar {
+
+using PoseParams = std::array<double, 6>;  // angle-axis (rad), t (mm): X_F = R X_board + t
+using IntrinsicParams = std::array<double, 13>;
+
+PoseParams PoseParamsFrom(const BoardPose& pose);
+BoardPose BoardPoseFrom(const PoseParams& params);
+
+struct StageSettings {
+  ModelId model = ModelId::kUnified;
+  std::vector<int> free_intrinsics;  // IntrinsicIndex values; the others are held
+  CalibrationLoss loss = CalibrationLoss::kHuber;
+  double loss_scale_px = 1.0;
+  int max_iterations = 200;
+  bool covariance = false;
+};
+
+struct StageReport {
+  bool converged = false;
+  int iterations = 0;
+  double final_cost = 0.0;  // the (robust) objective at the solution
+  std::string message;
+  Eigen::MatrixXd covariance;  // of the free intrinsics in their order, unit residual variance
+};
+
+// views: clean views (finite rows only). Updates intrinsics and poses in place. The starting
+// point must be evaluable (every corner imaged), see CornerResiduals.
+StageReport SolveBoards(const std::vector<BoardView>& views, const StageSettings& settings,
+                        IntrinsicParams* intrinsics, std::vector<PoseParams>* poses);
+
+// The residuals (px, (N, 2)) of one view; false if some corner is not imaged.
+bool CornerResiduals(ModelId model, const BoardView& view, const IntrinsicParams& intrinsics,
+                     const PoseParams& pose, RowMatrixX2d* residuals);
+
+}  // namespace omnipolar

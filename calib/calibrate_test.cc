@@ -1,0 +1,161 @@
+#include "calib/calibrate.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "geometry/test_cameras.h"
+
+namespace omnipolar {
+namespace {
+
+constexpr double kNoisePx = 0.3;  // a good corner detector's error
+// Each estimate must fall within 5 standard deviations (its covariance) of the truth: a
+// 6e-7 chance per parameter of failing when the covariance is right.
+constexpr double kSigmas = 5.0;
+// rms_px is the RMS of the 2-D residual norm: sqrt(2) times the per-axis noise, times
+// sqrt(1 - p/n) (~0.98 here) for a least-squares fit; the sample of ~1300 residuals has a
+// relative spread of ~2 %, so 10 % either side cannot fail by chance.
+constexpr double kRmsSlack = 0.1;
+
+RowMatrixX3d Board(int cols, int rows, double square_mm) {
+  RowMatrixX3d X(cols * rows, 3);
+  for (int r = 0; r < rows; ++r) {
+    for (int c = 0; c < cols; ++c) X.row(r * cols + c) << c * square_mm, r * square_mm, 0.0;
+  }
+  return X;
+}
+
+// Boards all round the camera, facing F within 35 degrees, 400-900 mm away; only views whose
+// every corner the camera images are kept.
+std::vector<BoardView> RenderViews(const Camera& camera, int count, std::mt19937_64* rng) {
+  std::normal_distribution<double> normal;
+  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  const RowMatrixX3d board = Board(8, 6, 30.0);
+  const Eigen::Vector3d centre(105.0, 75.0, 0.0);
+  std::vector<BoardView> views;
+  while (static_cast<int>(views.size()) < count) {
+    const Eigen::Vector3d d =
+        Eigen::Vector3d(normal(*rng), normal(*rng), normal(*rng)).normalized();
+    // The board's normal (its z) along -d, then turned a little.
+    const Eigen::Matrix3d facing = Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), -d)
+                                       .toRotationMatrix();
+    const Eigen::Matrix3d R =
+        testing::RotationAbout({normal(*rng), normal(*rng), normal(*rng)}, 0.6 * uniform(*rng)) *
+        facing * testing::RotationAbout(Eigen::Vector3d::UnitZ(), 6.3 * uniform(*rng));
+    const Eigen::Vector3d t = (400.0 + 500.0 * uniform(*rng)) * d - R * centre;
+    const RowMatrixX3d X = (board * R.transpose()).rowwise() + t.transpose();
+    RowMatrixX2d u = camera.Project(X);
+    if (!u.allFinite()) continue;
+    for (Eigen::Index i = 0; i < u.rows(); ++i) {
+      u.row(i) += kNoisePx * Eigen::RowVector2d(normal(*rng), normal(*rng));
+    }
+    views.push_back({board, u});
+  }
+  return views;
+}
+
+// The estimate of each free parameter against the truth, in the covariance's units.
+void ExpectWithinCovariance(const CalibrationResult& r, const Camera& truth) {
+  ASSERT_EQ(r.covariance.rows(), static_cast<int>(r.parameter_names.size()));
+  const Eigen::Matrix3d& K = truth.K();
+  const double tilt_x = truth.model() == ModelId::kHyperbolic || truth.model() == ModelId::kElliptic
+                            ? Eigen::AngleAxisd(truth.Rc()).angle() *
+                                  Eigen::AngleAxisd(truth.Rc()).axis().x()
+                            : 0.0;
+  const double tilt_y = tilt_x == 0.0 ? 0.0
+                                      : Eigen::AngleAxisd(truth.Rc()).angle() *
+                                            Eigen::AngleAxisd(truth.Rc()).axis().y();
+  const double mirror = truth.mirror_params().back();
+  const std::map<std::string, std::pair<double, double>> value = {
+      {"fx", {r.camera.K()(0, 0), K(0, 0)}},       {"fy", {r.camera.K()(1, 1), K(1, 1)}},
+      {"skew", {r.camera.K()(0, 1), K(0, 1)}},     {"cx", {r.camera.K()(0, 2), K(0, 2)}},
+      {"cy", {r.camera.K()(1, 2), K(1, 2)}},       {"xi", {r.camera.mirror_params()[0], mirror}},
+      {"b_mm", {r.camera.mirror_params().back(), mirror}},
+      {"tilt_x_rad", {0.0, tilt_x}},               {"tilt_y_rad", {0.0, tilt_y}}};
+  Eigen::Vector3d w;
+  {
+    const Eigen::AngleAxisd aa(r.camera.Rc());
+    w = aa.angle() * aa.axis();
+  }
+  for (size_t k = 0; k < r.parameter_names.size(); ++k) {
+    const std::string& name = r.parameter_names[k];
+    auto [estimate, true_value] = value.at(name);
+    if (name == "tilt_x_rad") estimate = w.x();
+    if (name == "tilt_y_rad") estimate = w.y();
+    const double sigma = std::sqrt(r.covariance(k, k));
+    EXPECT_GT(sigma, 0.0) << name;
+    EXPECT_LT(std::abs(estimate - true_value), kSigmas * sigma)
+        << name << ": estimate " << estimate << ", truth " << true_value << ", sigma " << sigma;
+  }
+}
+
+class CalibrateModelTest : public ::testing::TestWithParam<ModelId> {};
+
+TEST_P(CalibrateModelTest, RecoversTheCameraFromNoisyBoards) {
+  const Camera truth = testing::TestCamera(GetParam());
+  const std::uint64_t seed = testing::SeedFromTestName();
+  SCOPED_TRACE("seed " + std::to_string(seed));
+  std::mt19937_64 rng(seed);
+  const std::vector<BoardView> views = RenderViews(truth, 14, &rng);
+  CalibrationOptions options;
+  options.model = GetParam();
+  options.image_width = 1024;
+  options.image_height = 1024;
+  options.loss = CalibrationLoss::kSquared;  // Gaussian noise: the covariance is exact
+  // The gauge: the mirror's scale from the truth (images cannot tell it).
+  if (GetParam() != ModelId::kUnified) options.mirror_scale_mm = truth.mirror_params()[0];
+  const CalibrationResult r = Calibrate(views, options);
+  EXPECT_TRUE(r.rejected.empty());
+  EXPECT_TRUE(r.converged) << r.solver_message;
+  EXPECT_NEAR(r.rms_px, std::sqrt(2.0) * kNoisePx, kRmsSlack * kNoisePx);
+  ASSERT_EQ(r.camera.model(), GetParam());
+  if (GetParam() != ModelId::kUnified && GetParam() != ModelId::kParabolic) {
+    EXPECT_DOUBLE_EQ(r.camera.mirror_params()[0], truth.mirror_params()[0]);  // the gauge
+  }
+  ExpectWithinCovariance(r, truth);
+}
+
+INSTANTIATE_TEST_SUITE_P(Models, CalibrateModelTest,
+                         ::testing::Values(ModelId::kHyperbolic, ModelId::kElliptic,
+                                           ModelId::kParabolic, ModelId::kUnified));
+
+TEST(Calibrate, RejectsFailedDetectionsWithAReasonAndKeepsTheRest) {
+  const Camera truth = testing::TestUnified();
+  std::mt19937_64 rng(testing::SeedFromTestName());
+  std::vector<BoardView> views = RenderViews(truth, 8, &rng);
+  views.insert(views.begin() + 2, BoardView{Board(8, 6, 30.0), RowMatrixX2d(0, 2)});
+  BoardView few = views[0];
+  few.corners_px.bottomRows(44).setConstant(std::nan(""));  // 4 corners left
+  views.push_back(few);
+  CalibrationOptions options;
+  options.image_width = options.image_height = 1024;
+  const CalibrationResult r = Calibrate(views, options);
+  ASSERT_EQ(r.rejected.size(), 2u);
+  EXPECT_EQ(r.rejected[0].first, 2);
+  EXPECT_NE(r.rejected[0].second.find("detection failed"), std::string::npos);
+  EXPECT_EQ(r.rejected[1].first, 9);
+  EXPECT_NE(r.rejected[1].second.find("only 4"), std::string::npos);
+  EXPECT_TRUE(std::isnan(r.per_view_rms_px[2]));
+  EXPECT_FALSE(r.poses[9].has_value());
+  EXPECT_LT(r.rms_px, 2.0 * kNoisePx);  // sqrt(2) x the noise expected
+}
+
+TEST(Calibrate, RefusesABoardThatIsNotPlanarAndMismatchedCounts) {
+  const Camera truth = testing::TestUnified();
+  std::mt19937_64 rng(testing::SeedFromTestName());
+  std::vector<BoardView> views = RenderViews(truth, 3, &rng);
+  CalibrationOptions options;
+  options.image_width = options.image_height = 1024;
+  views[1].board_mm(0, 2) = 5.0;
+  EXPECT_THROW(Calibrate(views, options), std::invalid_argument);
+  views[1].board_mm(0, 2) = 0.0;
+  views[1].corners_px.conservativeResize(10, 2);
+  EXPECT_THROW(Calibrate(views, options), std::invalid_argument);
+  options.image_width = 0;
+  EXPECT_THROW(Calibrate(views, options), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace omnipolar
