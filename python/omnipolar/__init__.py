@@ -22,6 +22,8 @@ from omnipolar._core import (
     estimate_essential,
     estimate_essential_robust,
     match_features,
+    refine_motion,
+    sampson_error_px,
     select_motion,
     synthetic_scene,
 )
@@ -45,6 +47,8 @@ __all__ = [
     "estimate_essential",
     "estimate_essential_robust",
     "match_features",
+    "refine_motion",
+    "sampson_error_px",
     "select_motion",
     "synthetic_scene",
 ]

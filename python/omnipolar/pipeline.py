@@ -36,7 +36,7 @@ class PairOptions:
     detector: str = "akaze"
     ratio: float = 0.8
     threshold_px: float = 2.0     # RANSAC inlier threshold, distance from the epipolar conics
-    loss_scale_px: float = 1.0    # Huber scale of the refinement
+    inlier_threshold_sigma: float = 3.0  # refinement's inlier re-selection, in noise sigmas
     seed: int = 0
     arc_samples: int = 256
 
@@ -48,7 +48,7 @@ class PairResult:
     t: np.ndarray                        # unit: the direction of camera B's centre in A's frame
     u_a: np.ndarray                      # (N, 2) px, every match
     u_b: np.ndarray
-    inliers: np.ndarray                  # (N,) bool
+    inliers: np.ndarray                  # (N,) bool, as the refinement re-selected them
     residuals_px: np.ndarray             # (N,) larger of the two conic distances, refined E
     covariance: np.ndarray               # (5, 5): rotation vector (rad), t tangent (rad)
     sigma_rotation_deg: float
@@ -127,12 +127,18 @@ def estimate_pair(image_a: np.ndarray | None, image_b: np.ndarray | None, cam_a,
     report("robust", 0.5)
 
     clock = time.perf_counter()
-    inliers = robust["inliers"]
-    refined = op.refine_motion(robust["R"], robust["t"], u_a[inliers], u_b[inliers], cam_a,
-                               cam_b, loss="huber", loss_scale_px=options.loss_scale_px)
+    # All matches with RANSAC's mask: the refinement re-selects inliers by their leave-one-out
+    # pixel residual (3 sigma) and positive depth, so that high-leverage false positives drop
+    # out and missed inliers come back (bench/accuracy_vs_crb.py: 2.2x -> 1.09x the CRB).
+    try:
+        refined = op.refine_motion(robust["R"], robust["t"], u_a, u_b, cam_a, cam_b,
+                                   inliers=robust["inliers"],
+                                   inlier_threshold_sigma=options.inlier_threshold_sigma)
+    except ValueError as error:
+        raise PairError(f"refinement failed: {error}") from error
     E = refined["E"]
+    inliers = refined["inliers"]
     residuals = _pair_residuals(E, u_a, u_b, cam_a, cam_b)
-    inliers = residuals <= options.threshold_px
     timings["refine"] = _ms_since(clock)
     report("refine", 0.75)
 
