@@ -173,6 +173,17 @@ class Device {
     if (!s.ok()) throw std::invalid_argument(s.message());
   }
 
+  // The pose a sim frame was rendered at (frames are rendered ahead of their timestamps, so a
+  // frame stamped after set_pose may still show the old pose); None when no longer known.
+  nb::object FramePose(std::uint64_t sequence) {
+    auto* sim = dynamic_cast<capture::SimBackend*>(&backend());
+    if (!sim) throw std::invalid_argument("frame_pose is for sim:// cameras only");
+    Eigen::Matrix3d R;
+    Eigen::Vector3d t;
+    if (!sim->FramePose(sequence, &R, &t)) return nb::none();
+    return nb::make_tuple(MatrixToNumpy(R), ToNumpy(t, {3}));
+  }
+
   void Close() {
     if (!backend_) return;
     Status s;
@@ -278,6 +289,9 @@ void BindCapture(nb::module_& parent) {
       .def("stats", &Device::Stats)
       .def("set_pose", &Device::SetPose, "R"_a, "t"_a,
            "sim:// only: move the camera; X_camera = R (X_world - t), t in mm.")
+      .def("frame_pose", &Device::FramePose, "sequence"_a,
+           "sim:// only: (R, t) the frame with this sequence number was rendered at, or None "
+           "when it is older than the last 256 frames.")
       .def_prop_ro("uri", [](Device& d) { return d.backend().uri(); })
       .def_prop_ro("backend", [](Device& d) { return d.backend().backend_name(); })
       .def_prop_ro("model", [](Device& d) { return d.backend().model(); })

@@ -139,8 +139,9 @@ class Lab:
         with self._lock:
             position = self._rig.position()
             if self.simulated_camera:
-                self._device.set_pose(*self._sim_pose(position))
-                frame = self._fresh_frame(timeout_ms)
+                pose = self._sim_pose(position)
+                self._device.set_pose(*pose)
+                frame = self._frame_at_pose(pose, timeout_ms)
             else:
                 frame = self._fresh_frame(timeout_ms)
             return Shot(image=frame.array.copy(), position=position,
@@ -167,16 +168,29 @@ class Lab:
         return R_base_from_camera.T, viewpoint
 
     def _fresh_frame(self, timeout_ms: int):
-        """A frame exposed after now: frames already queued were taken at the old pose."""
+        """A frame exposed after now: frames already queued were taken before the move."""
         after = time.monotonic_ns()
+        return self._next_frame_where(lambda frame: frame.timestamp_ns >= after, timeout_ms)
+
+    def _frame_at_pose(self, pose, timeout_ms: int):
+        """The first sim frame rendered at `pose` (the sim renders ahead of its timestamps)."""
+        R, t = pose
+
+        def rendered_there(frame) -> bool:
+            seen = self._device.frame_pose(frame.sequence)
+            return seen is not None and np.allclose(seen[0], R) and np.allclose(seen[1], t)
+
+        return self._next_frame_where(rendered_there, timeout_ms)
+
+    def _next_frame_where(self, wanted, timeout_ms: int):
         deadline = time.monotonic() + timeout_ms / 1000.0
         while True:
             left_ms = max(1, int((deadline - time.monotonic()) * 1000))
             frame = self._device.next_frame(timeout_ms=left_ms)
-            if frame.timestamp_ns >= after:
+            if wanted(frame):
                 return frame
             if time.monotonic() > deadline:
-                raise capture.CaptureTimeout(f"no fresh frame within {timeout_ms} ms")
+                raise capture.CaptureTimeout(f"no frame of the new pose within {timeout_ms} ms")
 
     # --- lifetime ----------------------------------------------------------------------------
 
