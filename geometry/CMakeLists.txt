@@ -1,10 +1,17 @@
 omnipolar_add_library(geometry
-  SOURCES camera.cc conic.cc epipolar.cc essential.cc robust_essential.cc synthetic_scene.cc
-  HEADERS camera.h check.h conic.h epipolar.h essential.h mirror_models.h robust_essential.h
-    synthetic_scene.h
+  SOURCES camera.cc conic.cc epipolar.cc essential.cc five_point.cc robust_essential.cc
+    synthetic_scene.cc
+  HEADERS camera.h check.h conic.h epipolar.h essential.h five_point.h mirror_models.h
+    robust_essential.h synthetic_scene.h
   DEPS Eigen3::Eigen)
 
 omnipolar_add_test(geometry_test
-  SOURCES camera_test.cc conic_test.cc epipolar_test.cc essential_test.cc robust_essential_test.cc
-    test_cameras.cc
+  SOURCES camera_test.cc conic_test.cc epipolar_test.cc essential_test.cc five_point_test.cc
+    robust_essential_test.cc test_cameras.cc
   DEPS omnipolar::geometry)
+
+# The minimal solvers' time per call (bench/, not a test): built with the tests only.
+if(BUILD_TESTING)
+  add_executable(five_point_bench ${PROJECT_SOURCE_DIR}/bench/five_point_bench.cc)
+  target_link_libraries(five_point_bench PRIVATE omnipolar::geometry)
+endif()

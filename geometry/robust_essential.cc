@@ -8,21 +8,34 @@
 
 #include "geometry/check.h"
 #include "geometry/epipolar.h"
+#include "geometry/five_point.h"
 
 namespace omnipolar {
 namespace {
 
-constexpr int kSampleSize = 8;
+// The linear fit (of the local optimisation, and of the 8-point sample) needs 8 pairs.
+constexpr int kMinPairs = 8;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-// The first-order distance of pixel u from the conic with distinct entries c
-// (a11, a22, a33, a12, a13, a23): |u^T A u| / |grad|.
-double SampsonPx(const Eigen::Matrix<double, 6, 1>& c, double u, double v) {
+// The square of the first-order distance of pixel u from the conic with distinct entries c
+// (a11, a22, a33, a12, a13, a23): (u^T A u)^2 / |grad|^2. Squared, because scoring compares
+// it with the squared threshold: no square root (nor std::hypot, a fifth of the run time).
+double SampsonPx2(const Eigen::Matrix<double, 6, 1>& c, double u, double v) {
   const double au = c(0) * u + c(3) * v + c(4);
   const double av = c(3) * u + c(1) * v + c(5);
   const double f = u * au + v * av + c(4) * u + c(5) * v + c(2);
-  return std::abs(f) / (2.0 * std::hypot(au, av));
+  return f * f / (4.0 * (au * au + av * av));
 }
+
+// SPRT: a good model is rejected with probability <= 1 / kSprtDecision (Wald's bound), which
+// the iteration count allows for; a bad one after ~log(kSprtDecision) / 0.6 ~ 12 pairs at 50 %
+// inliers. delta, the chance that a pair agrees with a bad model, starts at kSprtDelta0 (the
+// weight of kSprtPriorPairs pairs) and follows what the rejected models showed.
+constexpr double kSprtDecision = 1000.0;
+constexpr double kSprtDelta0 = 0.05;
+constexpr double kSprtPriorPairs = 100.0;
+
+int SampleSize(MinimalSolver solver) { return solver == MinimalSolver::kFivePoint ? 5 : 8; }
 
 // The pairs both cameras image, as bearings and pixels.
 struct Observations {
@@ -40,30 +53,34 @@ class Scorer {
   double Residual(const Eigen::Matrix3d& E, Eigen::Index i) const {
     const Eigen::Vector3d n2 = E * obs_.x1.row(i).transpose();
     const Eigen::Vector3d n1 = E.transpose() * obs_.x2.row(i).transpose();
-    return std::max(SampsonPx(map2_.Apply(n2), obs_.u2(i, 0), obs_.u2(i, 1)),
-                    SampsonPx(map1_.Apply(n1), obs_.u1(i, 0), obs_.u1(i, 1)));
+    return std::sqrt(std::max(SampsonPx2(map2_.Apply(n2), obs_.u2(i, 0), obs_.u2(i, 1)),
+                              SampsonPx2(map1_.Apply(n1), obs_.u1(i, 0), obs_.u1(i, 1))));
   }
 
   // MSAC cost and inlier count; NaN residuals (an epipole) count as outliers. Stops once the
   // cost passes `bound` (a hypothesis worse than the best so far): it can only grow. A pair
   // whose first distance is past the threshold is an outlier whatever its second one is.
+  // `rows`, when given, receives the inliers (complete when the cost stays below `bound`).
   double Cost(const Eigen::Matrix3d& E, int* inliers,
-              double bound = std::numeric_limits<double>::infinity()) const {
+              double bound = std::numeric_limits<double>::infinity(),
+              std::vector<Eigen::Index>* rows = nullptr) const {
     double cost = 0.0;
     *inliers = 0;
+    if (rows) rows->clear();
     for (Eigen::Index i = 0; i < obs_.x1.rows() && cost < bound; ++i) {
       const Eigen::Vector3d n2 = E * obs_.x1.row(i).transpose();
-      const double d2 = SampsonPx(map2_.Apply(n2), obs_.u2(i, 0), obs_.u2(i, 1));
-      if (!(d2 * d2 < threshold2_)) {
+      const double s2 = SampsonPx2(map2_.Apply(n2), obs_.u2(i, 0), obs_.u2(i, 1));
+      if (!(s2 < threshold2_)) {
         cost += threshold2_;
         continue;
       }
       const Eigen::Vector3d n1 = E.transpose() * obs_.x2.row(i).transpose();
-      const double d1 = SampsonPx(map1_.Apply(n1), obs_.u1(i, 0), obs_.u1(i, 1));
-      const double r2 = std::max(d1 * d1, d2 * d2);
+      const double s1 = SampsonPx2(map1_.Apply(n1), obs_.u1(i, 0), obs_.u1(i, 1));
+      const double r2 = std::max(s1, s2);
       if (r2 < threshold2_) {
         cost += r2;
         ++*inliers;
+        if (rows) rows->push_back(i);
       } else {
         cost += threshold2_;
       }
@@ -71,11 +88,51 @@ class Scorer {
     return cost;
   }
 
-  std::vector<Eigen::Index> Inliers(const Eigen::Matrix3d& E) const {
+  // The MSAC cost over the pairs in `order` under Wald's SPRT: nothing once the likelihood
+  // ratio of "E is bad" (a pair agrees with probability delta) over "E is as good as the best"
+  // (epsilon) passes kSprtDecision, or once the cost passes `bound`. `tested` and `agreeing`
+  // count the pairs visited and the inliers among them.
+  std::optional<double> SprtCost(const Eigen::Matrix3d& E, const std::vector<Eigen::Index>& order,
+                                 double epsilon, double delta, double bound, int* inliers,
+                                 int* tested) const {
+    const double agree = delta / epsilon, disagree = (1.0 - delta) / (1.0 - epsilon);
+    double ratio = 1.0, cost = 0.0;
+    *inliers = 0;
+    for (size_t k = 0; k < order.size(); ++k) {
+      const Eigen::Index i = order[k];
+      const Eigen::Vector3d n2 = E * obs_.x1.row(i).transpose();
+      const double s2 = SampsonPx2(map2_.Apply(n2), obs_.u2(i, 0), obs_.u2(i, 1));
+      double r2 = threshold2_;
+      if (s2 < threshold2_) {
+        const Eigen::Vector3d n1 = E.transpose() * obs_.x2.row(i).transpose();
+        const double s1 = SampsonPx2(map1_.Apply(n1), obs_.u1(i, 0), obs_.u1(i, 1));
+        r2 = std::min(threshold2_, std::max(s1, s2));
+      }
+      cost += r2;
+      if (r2 < threshold2_) {
+        ++*inliers;
+        ratio *= agree;
+      } else {
+        ratio *= disagree;
+      }
+      if (ratio > kSprtDecision || cost >= bound) {
+        *tested = static_cast<int>(k + 1);
+        return std::nullopt;
+      }
+    }
+    *tested = static_cast<int>(order.size());
+    return cost;
+  }
+
+  // The pairs within `scale` times the threshold under E.
+  std::vector<Eigen::Index> Inliers(const Eigen::Matrix3d& E, double scale = 1.0) const {
+    const double limit2 = scale * scale * threshold2_;
     std::vector<Eigen::Index> in;
     for (Eigen::Index i = 0; i < obs_.x1.rows(); ++i) {
-      const double r = Residual(E, i);
-      if (r * r < threshold2_) in.push_back(i);
+      const Eigen::Vector3d n2 = E * obs_.x1.row(i).transpose();
+      if (!(SampsonPx2(map2_.Apply(n2), obs_.u2(i, 0), obs_.u2(i, 1)) < limit2)) continue;
+      const Eigen::Vector3d n1 = E.transpose() * obs_.x2.row(i).transpose();
+      if (SampsonPx2(map1_.Apply(n1), obs_.u1(i, 0), obs_.u1(i, 1)) < limit2) in.push_back(i);
     }
     return in;
   }
@@ -119,11 +176,19 @@ std::optional<Eigen::Matrix3d> Fit(const Observations& obs, const std::vector<Ei
   return TryEstimateEssential(a, b, &weights);
 }
 
-int IterationsNeeded(double inlier_ratio, double confidence) {
-  const double all_inliers = std::pow(inlier_ratio, kSampleSize);
+// Samples needed to draw, with the asked confidence, one all-inlier sample whose model is also
+// kept (`kept`: the chance that the SPRT does not reject a good model).
+int IterationsNeeded(double inlier_ratio, double confidence, int sample_size, double kept) {
+  const double all_inliers = std::pow(inlier_ratio, sample_size) * kept;
   if (all_inliers <= 0.0) return std::numeric_limits<int>::max();
   if (all_inliers >= 1.0) return 0;
-  return static_cast<int>(std::ceil(std::log(1.0 - confidence) / std::log(1.0 - all_inliers)));
+  // log1p: a tiny all-inlier chance must not round to log(1) = 0; clamp before the cast (a
+  // first model with a few inliers asks for ~1e13 samples, and an overflowed int would end the
+  // loop at once).
+  const double samples = std::ceil(std::log(1.0 - confidence) / std::log1p(-all_inliers));
+  return samples >= static_cast<double>(std::numeric_limits<int>::max())
+             ? std::numeric_limits<int>::max()
+             : static_cast<int>(samples);
 }
 
 }  // namespace
@@ -153,7 +218,7 @@ std::optional<RobustEssential> EstimateEssentialRansac(const Eigen::Ref<const Ro
         << u2.rows();
     ThrowInvalid(out.str());
   }
-  if (u1.rows() < kSampleSize) {
+  if (u1.rows() < kMinPairs) {
     ThrowInvalid("robust estimation needs >= 8 point pairs, got " + std::to_string(u1.rows()));
   }
   CheckFinite(u1, "u1");
@@ -169,7 +234,7 @@ std::optional<RobustEssential> EstimateEssentialRansac(const Eigen::Ref<const Ro
     }
   }
   const Eigen::Index n = static_cast<Eigen::Index>(obs.index.size());
-  if (n < kSampleSize) return std::nullopt;
+  if (n < kMinPairs) return std::nullopt;
   obs.x1.resize(n, 3), obs.x2.resize(n, 3), obs.u1.resize(n, 2), obs.u2.resize(n, 2);
   for (Eigen::Index k = 0; k < n; ++k) {
     obs.x1.row(k) = b1[k], obs.x2.row(k) = b2[k];
@@ -181,43 +246,99 @@ std::optional<RobustEssential> EstimateEssentialRansac(const Eigen::Ref<const Ro
   std::vector<Eigen::Index> all(n);
   for (Eigen::Index k = 0; k < n; ++k) all[k] = k;
 
+  const int sample_size = SampleSize(options.solver);
+  const double kept = options.sequential_test ? 1.0 - 1.0 / kSprtDecision : 1.0;
+  // The SPRT needs the pairs in an order unrelated to the caller's (who may list inliers first).
+  std::vector<Eigen::Index> order;
+  if (options.sequential_test) {
+    order = all;
+    std::shuffle(order.begin(), order.end(), rng);
+  }
+  double rejected_tested = 0.0, rejected_agreeing = 0.0;
+
   std::optional<Eigen::Matrix3d> best;
   double best_cost = std::numeric_limits<double>::infinity();
   int best_inliers = 0;
   int needed = options.max_iterations;
-  int iteration = 0;
+  int iteration = 0, hypotheses = 0, models_scored = 0;
+  FivePointRows s1, s2;
   for (; iteration < std::max(options.min_iterations, std::min(needed, options.max_iterations));
        ++iteration) {
-    // A partial Fisher-Yates shuffle draws 8 distinct pairs.
-    for (int k = 0; k < kSampleSize; ++k) {
+    // A partial Fisher-Yates shuffle draws distinct pairs.
+    for (int k = 0; k < sample_size; ++k) {
       std::uniform_int_distribution<Eigen::Index> pick(k, n - 1);
       std::swap(all[k], all[pick(rng)]);
     }
-    const std::vector<Eigen::Index> sample(all.begin(), all.begin() + kSampleSize);
-    std::optional<Eigen::Matrix3d> E = Fit(obs, sample);
-    if (!E) continue;
-    int inliers = 0;
-    double cost = scorer.Cost(*E, &inliers, best_cost);
-    if (cost >= best_cost) continue;
-    // Local optimisation: TLSQ on the inliers while it lowers the cost.
-    for (int lo = 0; lo < options.local_iterations; ++lo) {
-      const std::vector<Eigen::Index> in = scorer.Inliers(*E);
-      if (static_cast<int>(in.size()) < kSampleSize) break;
-      const std::optional<Eigen::Matrix3d> refined = Fit(obs, in, &scorer, &*E);
-      if (!refined) break;
-      int refined_inliers = 0;
-      const double refined_cost = scorer.Cost(*refined, &refined_inliers);
-      if (refined_cost >= cost) break;
-      E = refined, cost = refined_cost, inliers = refined_inliers;
+    FivePointSolutions models;
+    if (options.solver == MinimalSolver::kFivePoint) {
+      for (int k = 0; k < 5; ++k) s1.row(k) = obs.x1.row(all[k]), s2.row(k) = obs.x2.row(all[k]);
+      models = SolveFivePoint(s1, s2);
+    } else {
+      const std::vector<Eigen::Index> sample(all.begin(), all.begin() + kMinPairs);
+      const std::optional<Eigen::Matrix3d> E = Fit(obs, sample);
+      if (E) models.E[models.count++] = *E;
     }
-    best = E, best_cost = cost, best_inliers = inliers;
-    needed = IterationsNeeded(static_cast<double>(inliers) / n, options.confidence);
+    hypotheses += models.count;
+    for (int h = 0; h < models.count; ++h) {
+      std::optional<Eigen::Matrix3d> E = models.E[h];
+      int inliers = 0;
+      double cost;
+      if (options.sequential_test && best) {
+        // epsilon: the best model's inlier ratio; delta below it, or the test inverts.
+        const double epsilon = std::max(static_cast<double>(best_inliers) / n, 1e-3);
+        const double delta = std::clamp((rejected_agreeing + kSprtDelta0 * kSprtPriorPairs) /
+                                            (rejected_tested + kSprtPriorPairs),
+                                        1e-4, 0.5 * epsilon);
+        int tested = 0;
+        const std::optional<double> sprt_cost =
+            scorer.SprtCost(*E, order, epsilon, delta, best_cost, &inliers, &tested);
+        if (!sprt_cost) {
+          rejected_tested += tested, rejected_agreeing += inliers;
+          continue;
+        }
+        cost = *sprt_cost;
+      } else {
+        cost = scorer.Cost(*E, &inliers, best_cost);
+      }
+      ++models_scored;
+      if (cost >= best_cost) continue;
+      // Local optimisation: TLSQ on the inliers while it lowers the cost.
+      std::vector<Eigen::Index> in = scorer.Inliers(*E), refined_in;
+      for (int lo = 0; lo < options.local_iterations; ++lo) {
+        if (static_cast<int>(in.size()) < kMinPairs) break;
+        const std::optional<Eigen::Matrix3d> refined = Fit(obs, in, &scorer, &*E);
+        if (!refined) break;
+        int refined_inliers = 0;
+        const double refined_cost = scorer.Cost(*refined, &refined_inliers, cost, &refined_in);
+        if (refined_cost >= cost) break;
+        E = refined, cost = refined_cost, inliers = refined_inliers;
+        in.swap(refined_in);
+      }
+      best = E, best_cost = cost, best_inliers = inliers;
+      needed = IterationsNeeded(static_cast<double>(inliers) / n, options.confidence,
+                                sample_size, kept);
+    }
   }
-  if (!best || best_inliers < kSampleSize) return std::nullopt;
+  if (!best || best_inliers < kMinPairs) return std::nullopt;
+
+  // Final polish of the best model: a model from a noisy minimal sample whose first local fit
+  // stopped early can sit a pixel off the inliers near the image's edges. Fits on the pairs
+  // within a threshold shrinking from 2x to 1x, kept while the cost falls, draw it back.
+  for (double scale : {2.0, 1.5, 1.25, 1.0, 1.0, 1.0}) {
+    const std::vector<Eigen::Index> in = scorer.Inliers(*best, scale);
+    if (static_cast<int>(in.size()) < kMinPairs) break;
+    const std::optional<Eigen::Matrix3d> refined = Fit(obs, in, &scorer, &*best);
+    if (!refined) break;
+    int refined_inliers = 0;
+    const double refined_cost = scorer.Cost(*refined, &refined_inliers, best_cost);
+    if (refined_cost < best_cost) best = refined, best_cost = refined_cost;
+  }
 
   RobustEssential result;
   result.E = best->normalized();
   result.iterations = iteration;
+  result.hypotheses = hypotheses;
+  result.models_scored = models_scored;
   result.inliers.assign(u1.rows(), false);
   result.residuals_px = Eigen::VectorXd::Constant(u1.rows(), kNaN);
   const std::vector<Eigen::Index> in = scorer.Inliers(result.E);

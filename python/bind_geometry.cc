@@ -197,10 +197,18 @@ void BindEssential(nb::module_& m) {
 
   m.def("estimate_essential_robust",
         [](nb::handle u1, nb::handle u2, const Camera& cam1, const Camera& cam2,
-           double threshold_px, double confidence, int max_iterations, std::uint64_t seed)
-            -> nb::object {
+           double threshold_px, double confidence, int max_iterations, std::uint64_t seed,
+           const std::string& solver, bool sequential_test) -> nb::object {
           const Points p1 = AsPoints(u1, 2, "u1"), p2 = AsPoints(u2, 2, "u2");
           RansacOptions options;
+          if (solver == "5pt") {
+            options.solver = MinimalSolver::kFivePoint;
+          } else if (solver == "8pt") {
+            options.solver = MinimalSolver::kEightPoint;
+          } else {
+            ThrowInvalid("solver must be \"5pt\" or \"8pt\", got \"" + solver + "\"");
+          }
+          options.sequential_test = sequential_test;
           options.threshold_px = threshold_px;
           options.confidence = confidence;
           options.max_iterations = max_iterations;
@@ -223,14 +231,19 @@ void BindEssential(nb::module_& m) {
           out["num_inliers"] = r->num_inliers;
           out["residuals_px"] = ToNumpy(r->residuals_px, {static_cast<size_t>(r->residuals_px.size())});
           out["iterations"] = r->iterations;
+          out["hypotheses"] = r->hypotheses;
+          out["models_scored"] = r->models_scored;
           out["depth_votes"] = r->depth_votes;
           return out;
         },
         "u1"_a, "u2"_a, "cam1"_a, "cam2"_a, "threshold_px"_a = 2.0, "confidence"_a = 0.999,
-        "max_iterations"_a = 10000, "seed"_a = 0,
+        "max_iterations"_a = 10000, "seed"_a = 0, "solver"_a = "5pt", "sequential_test"_a = true,
         "Robust E from (N,2) pixel pairs: RANSAC with local optimisation over bearings, scored by "
-        "the larger distance (px) of each pair from its two epipolar conics. Returns a dict: E, "
-        "R, t (unit), inliers (bool), num_inliers, residuals_px, iterations, depth_votes.");
+        "the larger distance (px) of each pair from its two epipolar conics. solver: \"5pt\" "
+        "(minimal, up to 10 E a sample) or \"8pt\" (linear); sequential_test: Wald's SPRT "
+        "before the full score. Returns a dict: E, R, t (unit), inliers (bool), num_inliers, "
+        "residuals_px, iterations (samples), hypotheses (E solved), models_scored (E that passed "
+        "the SPRT), depth_votes.");
 
   m.def("decompose_essential",
         [](nb::handle E) {
