@@ -1,26 +1,92 @@
 #include "pipeline/refine_fit.h"
 
-#include <ceres/autodiff_cost_function.h>
+#include <ceres/jet.h>
+#include <ceres/sized_cost_function.h>
 #include <ceres/covariance.h>
 #include <ceres/crs_matrix.h>
 #include <ceres/loss_function.h>
 #include <ceres/manifold.h>
 #include <ceres/sphere_manifold.h>
 
+#include <algorithm>
 #include <memory>
 
 namespace omnipolar {
 namespace {
 
-struct SampsonCost {
-  BearingObservation o1, o2;
-  template <typename T>
-  bool operator()(const T* q, const T* t, T* residual) const {
-    const Eigen::Map<const Eigen::Quaternion<T>> rotation(q);
-    const Eigen::Map<const Eigen::Matrix<T, 3, 1>> direction(t);
-    residual[0] = SampsonErrorPx<T>(rotation.toRotationMatrix(), direction, o1, o2);
+// E = R(q) [t]x and its derivatives with respect to (q, t) (9 x 7, E row-major), computed once
+// per parameter value and shared by every pair's cost: the pairs then cost a few dot products
+// each instead of a Jet evaluation of R (which was ~80 % of the refinement's time).
+class EssentialCache {
+ public:
+  using Jet = ceres::Jet<double, 7>;
+
+  void Update(const double* q, const double* t) {
+    if (valid_ && std::equal(q, q + 4, q_) && std::equal(t, t + 3, t_)) return;
+    std::copy(q, q + 4, q_), std::copy(t, t + 3, t_);
+    Eigen::Quaternion<Jet> rotation;
+    for (int k = 0; k < 4; ++k) rotation.coeffs()(k) = Jet(q[k], k);
+    Eigen::Matrix<Jet, 3, 1> direction;
+    for (int k = 0; k < 3; ++k) direction(k) = Jet(t[k], 4 + k);
+    Eigen::Matrix<Jet, 3, 3> skew;
+    skew << Jet(0.0), -direction(2), direction(1), direction(2), Jet(0.0), -direction(0),
+        -direction(1), direction(0), Jet(0.0);
+    const Eigen::Matrix<Jet, 3, 3> E = rotation.toRotationMatrix() * skew;
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) {
+        E_(i, j) = E(i, j).a;
+        dE_.row(3 * i + j) = E(i, j).v.transpose();
+      }
+    }
+    valid_ = true;
+  }
+  const Eigen::Matrix3d& E() const { return E_; }
+  const Eigen::Matrix<double, 9, 7>& dE() const { return dE_; }
+
+ private:
+  bool valid_ = false;
+  double q_[4] = {}, t_[3] = {};
+  Eigen::Matrix3d E_;
+  Eigen::Matrix<double, 9, 7> dE_;
+};
+
+// One pair's Sampson error (refine_sampson.h) with its analytic derivative through E: with
+// c = E b1, a = E^T b2, f = b2.c, p = J1^T a, q = J2^T c and g = |p|^2 + |q|^2,
+// dr/dE = b2 b1^T / sqrt(g) - f / g^(3/2) (b2 (J1 p)^T + (J2 q) b1^T).
+class SampsonCost final : public ceres::SizedCostFunction<1, 4, 3> {
+ public:
+  SampsonCost(BearingObservation o1, BearingObservation o2, std::shared_ptr<EssentialCache> cache)
+      : o1_(std::move(o1)), o2_(std::move(o2)), cache_(std::move(cache)) {}
+
+  bool Evaluate(double const* const* parameters, double* residuals,
+                double** jacobians) const override {
+    cache_->Update(parameters[0], parameters[1]);
+    const Eigen::Matrix3d& E = cache_->E();
+    const Eigen::Vector3d& b1 = o1_.bearing;
+    const Eigen::Vector3d& b2 = o2_.bearing;
+    const Eigen::Vector3d c = E * b1, a = E.transpose() * b2;
+    const double f = b2.dot(c);
+    const Eigen::Vector2d p = o1_.jacobian.transpose() * a, q = o2_.jacobian.transpose() * c;
+    const double g = p.squaredNorm() + q.squaredNorm() + 1e-30;  // floor: see SampsonErrorPx
+    const double inv_root = 1.0 / std::sqrt(g);
+    residuals[0] = f * inv_root;
+    if (jacobians == nullptr) return true;
+    const double k = f * inv_root / g;
+    const Eigen::Matrix3d dr_dE = (b2 * b1.transpose()) * inv_root -
+                                  k * (b2 * (o1_.jacobian * p).transpose() +
+                                       (o2_.jacobian * q) * b1.transpose());
+    const Eigen::Matrix<double, 1, 9> flat =
+        Eigen::Map<const Eigen::Matrix<double, 1, 9, Eigen::RowMajor>>(
+            Eigen::Matrix<double, 3, 3, Eigen::RowMajor>(dr_dE).data());
+    const Eigen::Matrix<double, 1, 7> row = flat * cache_->dE();
+    if (jacobians[0]) std::copy(row.data(), row.data() + 4, jacobians[0]);
+    if (jacobians[1]) std::copy(row.data() + 4, row.data() + 7, jacobians[1]);
     return true;
   }
+
+ private:
+  BearingObservation o1_, o2_;
+  std::shared_ptr<EssentialCache> cache_;
 };
 
 // A new loss (owned by the caller, or by the problem it is given to); null for least squares.
@@ -38,15 +104,15 @@ ceres::LossFunction* MakeLoss(const RefineOptions& options) {
 MotionFit::MotionFit(const Motion& start, const BearingPairs& pairs, std::vector<int> used,
                      const RefineOptions& options)
     : q_(start.R), t_(start.t.normalized()), used_(std::move(used)), options_(options) {
+  const auto cache = std::make_shared<EssentialCache>();  // num_threads = 1: one evaluator
   for (const int i : used_) {
-    problem_.AddResidualBlock(new ceres::AutoDiffCostFunction<SampsonCost, 1, 4, 3>(
-                                  new SampsonCost{pairs[i].first, pairs[i].second}),
+    problem_.AddResidualBlock(new SampsonCost(pairs[i].first, pairs[i].second, cache),
                               MakeLoss(options), q_.coeffs().data(), t_.data());
   }
   problem_.SetManifold(q_.coeffs().data(), new ceres::EigenQuaternionManifold);
   problem_.SetManifold(t_.data(), new ceres::SphereManifold<3>);
   ceres::Solver::Options solver_options;
-  solver_options.linear_solver_type = ceres::DENSE_QR;
+  solver_options.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;  // 5 unknowns, N rows
   solver_options.max_num_iterations = options.max_iterations;
   // The covariance is taken at the solution, so it has to be the minimum, not near it: the
   // default tolerances (1e-6 relative) stop while the motion still moves by ~1 % of its sigma.

@@ -71,7 +71,7 @@ double RadiansFromDegrees(double degrees, const char* name) {
 nb::dict MatchFeaturesPy(nb::handle image1, nb::handle image2, const Camera& cam1,
                          const Camera& cam2, const std::string& detector, double ratio,
                          int max_features, double reflection_half_angle_deg, double margin_px,
-                         int downscale) {
+                         int downscale, bool parallel_images) {
   nb::object keep1, keep2;
   const cv::Mat im1 = AsImage(image1, "image1", &keep1);
   const cv::Mat im2 = AsImage(image2, "image2", &keep2);
@@ -83,6 +83,7 @@ nb::dict MatchFeaturesPy(nb::handle image1, nb::handle image2, const Camera& cam
       RadiansFromDegrees(reflection_half_angle_deg, "reflection_half_angle_deg");
   options.margin_px = margin_px;
   options.downscale = downscale;
+  options.parallel_images = parallel_images;
   options.Check();
 
   Correspondences c;
@@ -130,11 +131,12 @@ void BindFeatures(nb::module_& m) {
         "max_features"_a = defaults.max_features,
         "reflection_half_angle_deg"_a = defaults.reflection_half_angle_rad * 180.0 / M_PI,
         "margin_px"_a = defaults.margin_px, "downscale"_a = defaults.downscale,
+        "parallel_images"_a = defaults.parallel_images,
         "Correspondences between two catadioptric images: features in each mirror annulus "
         "(see annulus_mask), mutual nearest neighbours with Lowe's ratio test, lifted to unit "
         "bearings. image1/image2: (H, W) uint8 arrays. detector: 'akaze' (default) or 'sift'; "
         "downscale: detection on the image reduced by this factor (1..4; pixels returned at "
-        "full resolution). Returns dict(u1=(N,2), u2=(N,2), x1=(N,3), x2=(N,3), distance=(N,), "
+        "full resolution); parallel_images: detect in the two images on two threads. Returns dict(u1=(N,2), u2=(N,2), x1=(N,3), x2=(N,3), distance=(N,), "
         "keypoints1=int, keypoints2=int, time_ms=float).");
   m.def("annulus_mask", &AnnulusMaskPy, "cam"_a, "width"_a, "height"_a,
         "reflection_half_angle_deg"_a = defaults.reflection_half_angle_rad * 180.0 / M_PI,

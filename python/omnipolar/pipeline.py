@@ -9,7 +9,8 @@ Stages (each timed): features in the mirror annulus matched mutually with a rati
 (``op.match_features``, C++) -> robust E over bearings on the whole sphere scored in pixels
 (``op.estimate_essential_robust``) -> refinement of (R, t on the unit sphere) by Ceres on the
 inliers' pixel Sampson error, with its covariance (``op.refine_motion``) -> residuals, epipoles,
-conics and physical arcs under the refined motion. Manual correspondences (``matches=``, e.g.
+conics and physical arcs under the refined motion. Residuals are the first-order geometric
+error of each pair in pixels (both images' noise), the quantity the refinement minimises. Manual correspondences (``matches=``, e.g.
 pairs a person clicked) skip the first stage and go through the same estimator.
 """
 
@@ -43,13 +44,13 @@ class PairOptions:
 
 @dataclass
 class PairResult:
-    E: np.ndarray
+    E: np.ndarray                        # R [t]x scaled to unit Frobenius norm
     R: np.ndarray
     t: np.ndarray                        # unit: the direction of camera B's centre in A's frame
     u_a: np.ndarray                      # (N, 2) px, every match
     u_b: np.ndarray
     inliers: np.ndarray                  # (N,) bool, as the refinement re-selected them
-    residuals_px: np.ndarray             # (N,) larger of the two conic distances, refined E
+    residuals_px: np.ndarray             # (N,) geometric (Sampson) pixel error, refined motion
     covariance: np.ndarray               # (5, 5): rotation vector (rad), t tangent (rad)
     sigma_rotation_deg: float
     sigma_translation_deg: float
@@ -124,6 +125,8 @@ def estimate_pair(image_a: np.ndarray | None, image_b: np.ndarray | None, cam_a,
     except ValueError as error:
         raise PairError(f"robust E failed on {len(u_a)} matches: {error}") from error
     timings["robust"] = _ms_since(clock)
+    _refuse_pure_rotation(u_a[robust["inliers"]], u_b[robust["inliers"]], cam_a, cam_b,
+                          options.threshold_px)
     report("robust", 0.5)
 
     clock = time.perf_counter()
@@ -136,9 +139,9 @@ def estimate_pair(image_a: np.ndarray | None, image_b: np.ndarray | None, cam_a,
                                    inlier_threshold_sigma=options.inlier_threshold_sigma)
     except ValueError as error:
         raise PairError(f"refinement failed: {error}") from error
-    E = refined["E"]
+    E = refined["E"] / np.linalg.norm(refined["E"])  # unit Frobenius norm, as estimate_essential
     inliers = refined["inliers"]
-    residuals = _pair_residuals(E, u_a, u_b, cam_a, cam_b)
+    residuals = np.abs(refined["residuals_px"])
     timings["refine"] = _ms_since(clock)
     report("refine", 0.75)
 
@@ -176,15 +179,19 @@ def conic_for_point(E: np.ndarray, u_a, cam_a, cam_b, R: np.ndarray | None = Non
             "epipoles_b": op.epipoles(E, cam_a, cam_b)[1]}
 
 
-def _pair_residuals(E, u_a, u_b, cam_a, cam_b) -> np.ndarray:
-    """Per pair, the larger of the distances of u_b from the conic of u_a and of u_a from the
-    conic of u_b (px); infinite where a conic is not defined."""
-    forward = op.epipolar_conic(E, u_a, cam_a, cam_b)
-    backward = op.epipolar_conic(E.T, u_b, cam_b, cam_a)
-    d_b = np.array([op.conic_distance(A, u[None])[0] for A, u in zip(forward, u_b)])
-    d_a = np.array([op.conic_distance(A, u[None])[0] for A, u in zip(backward, u_a)])
-    residuals = np.maximum(d_a, d_b)
-    return np.where(np.isfinite(residuals), residuals, np.inf)
+def _refuse_pure_rotation(u_a, u_b, cam_a, cam_b, threshold_px: float) -> None:
+    """A pair a rotation alone explains has no baseline: E (and t) are then undetermined."""
+    x_a, x_b = cam_a.bearing(u_a), cam_b.bearing(u_b)
+    U, _, Vt = np.linalg.svd(x_b.T @ x_a)
+    R = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt  # Kabsch: x_b ~ R x_a
+    moved = cam_b.project(x_a @ R.T)
+    error = np.linalg.norm(moved - u_b, axis=1)
+    error = error[np.isfinite(error)]
+    if len(error) and np.median(error) < threshold_px:
+        raise PairError(
+            f"no baseline: a pure rotation explains the {len(u_a)} inliers to a median "
+            f"{np.median(error):.2f} px (threshold {threshold_px} px); move the rig along the "
+            "rail between the frames")
 
 
 def _manual_matches(matches) -> tuple[np.ndarray, np.ndarray]:

@@ -85,3 +85,14 @@ def test_two_identical_frames_are_a_pair_error(bench_pair):
     image_a, _, cam, _, _ = bench_pair
     with pytest.raises(pipeline.PairError):
         pipeline.estimate_pair(image_a, image_a, cam, cam)
+
+
+def test_a_pure_rotation_is_a_pair_error_naming_the_baseline():
+    cam = paper_camera()
+    angle = np.radians(20.0)
+    R = np.array([[np.cos(angle), np.sin(angle), 0], [-np.sin(angle), np.cos(angle), 0],
+                  [0, 0, 1]])
+    scene = op.synthetic_scene(cam, cam, R, np.zeros(3), num_points=60, noise_px=0.3, seed=5,
+                               image_size=(1024, 1024))
+    with pytest.raises(pipeline.PairError, match="no baseline"):
+        pipeline.estimate_pair(None, None, cam, cam, matches=(scene["u1"], scene["u2"]))
