@@ -1,0 +1,7 @@
+"""``python -m omnipolar.service``: the same as ``omnipolar serve``."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())

@@ -1,0 +1,106 @@
+"""The page in headless Chromium (Debian's, driven by Playwright) against a real server and the
+sim lab: load, capture A, move the rig, capture B, compute the pair, click a point in A and
+see its epipolar conic drawn in B with both epipoles. Saves a screenshot to the test's folder
+and to out/test-artifacts/page.png."""
+
+from __future__ import annotations
+
+import shutil
+import time
+
+import numpy as np
+import pytest
+from service_harness import ARTIFACTS, PAIR_TIMEOUT_S
+
+import omnipolar as op
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+playwright_api = pytest.importorskip("playwright.sync_api")
+
+
+def wait_js(page, expression: str, timeout_ms: float = 20000) -> None:
+    """Poll ``expression`` until truthy. (Playwright's wait_for_function compiles its predicate
+    with eval, which the page's Content-Security-Policy rightly forbids.)"""
+    deadline = time.monotonic() + timeout_ms / 1000
+    while not page.evaluate(f"() => Boolean({expression})"):
+        if time.monotonic() > deadline:
+            pytest.fail(f"not true within {timeout_ms} ms: {expression}")
+        page.wait_for_timeout(50)
+
+
+@pytest.fixture(scope="module")
+def browser():
+    if not shutil.which(CHROMIUM):
+        pytest.skip(f"no Chromium at {CHROMIUM} (apt-get install chromium)")
+    with playwright_api.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+        yield browser
+        browser.close()
+
+
+def test_capture_compute_and_click_draws_the_conic(server, browser, tmp_path):
+    page = browser.new_page(viewport={"width": 1400, "height": 1500})
+    errors = []
+    page.on("pageerror", lambda error: errors.append(str(error)))
+    page.goto(server.url + "/", wait_until="domcontentloaded")
+    page.wait_for_selector("body[data-ready=true]", timeout=20000)
+    # The live view streams: the <img> has decoded a frame.
+    wait_js(page, "document.getElementById('live').naturalWidth > 0", timeout_ms=20000)
+
+    page.fill("#rail-mm", "0")
+    page.fill("#turntable-deg", "0")
+    page.click("#move")
+    wait_js(page, "!document.getElementById('move').disabled", timeout_ms=20000)
+    page.click("#capture-a")
+    wait_js(page, "document.getElementById('image-a').naturalWidth === 1024",
+                           timeout_ms=20000)
+    page.fill("#rail-mm", "120")
+    page.fill("#turntable-deg", "20")
+    page.click("#move")
+    wait_js(page, "document.getElementById('rig-position').textContent"
+                           ".includes('rail_mm = 120.00')", timeout_ms=20000)
+    page.click("#capture-b")
+    wait_js(page, "document.getElementById('image-b').naturalWidth === 1024",
+                           timeout_ms=20000)
+    page.click("#compute")
+    page.wait_for_selector("body[data-pair-id]", timeout=PAIR_TIMEOUT_S * 1000)
+    pair_id = page.get_attribute("body", "data-pair-id")
+    assert int(page.get_attribute("#histogram", "data-count")) > 50  # inlier residuals drawn
+    assert page.locator("#overlay-a circle.match.inlier").count() > 50
+    assert page.inner_text("#err-rot") not in ("–", "n/a")
+
+    # Click an inlier of A, at its place on screen.
+    with server.client() as c:
+        result = c.get(f"/api/pairs/{pair_id}").json()["result"]
+    k = int(np.flatnonzero(result["inliers"])[len(result["u_a"]) // 4 % sum(result["inliers"])])
+    u, v = result["u_a"][k]
+    box = page.locator("#overlay-a").bounding_box()
+    page.mouse.click(box["x"] + (u + 0.5) * box["width"] / 1024,
+                     box["y"] + (v + 0.5) * box["height"] / 1024)
+    page.wait_for_selector("#conic-b", timeout=10000)
+
+    path = page.locator("#conic-b")
+    assert path.get_attribute("data-kind") in {"ellipse", "hyperbola", "parabola", "lines"}
+    assert int(path.get_attribute("data-points")) > 10
+    # The drawn path is the conic of the clicked pixel, and passes by its match in B.
+    clicked = np.array([float(x) for x in path.get_attribute("data-source").split(",")])
+    assert np.hypot(*(clicked - (u, v))) < 2.0  # screen -> pixel mapping good to ~1 px
+    d = path.get_attribute("d")
+    points = np.array([[float(x) for x in p.split(",")] for p in
+                       d.replace("M", " ").replace("L", " ").split()])
+    with server.client() as c:
+        conic = np.array(c.get(f"/api/pairs/{pair_id}/conic",
+                               params={"u": clicked[0], "v": clicked[1]}).json()["conic"])
+    assert np.max(np.abs(op.conic_distance(conic, points))) < 0.05  # 2-decimal path coords
+    gap = np.min(np.hypot(*(points - np.array(result["u_b"][k])).T))
+    assert gap < 10.0, gap  # the arc passes by u_b (sampled every few px)
+    assert int(page.get_attribute("#overlay-b g.epipoles", "data-count")) >= 1
+    assert int(page.get_attribute("#overlay-a g.epipoles", "data-count")) >= 1
+    assert errors == []
+
+    shot = tmp_path / "page.png"
+    page.screenshot(path=str(shot), full_page=True)
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(shot, ARTIFACTS / "page.png")
+    assert shot.stat().st_size > 50000
+    page.close()
