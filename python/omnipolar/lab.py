@@ -13,7 +13,7 @@ pseudo-terminal driven through the real GrblRig driver, and the simulator's pose
 position the rig *reports*, through the rig model: the pair then has a known ground-truth
 motion, and everything between the user and the rig is the code a real bench runs. With a real
 camera (``camera_uri``) the frames come from it and the rig model still gives the motion the
-rig reports. All calls are serialised by one lock (moves block until the rig is idle).
+rig reports. Moves block until the rig is idle; a live view and stop() work during a move.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from omnipolar.rig.grbl import GrblRig
 from omnipolar.rig.model import RigModel
 
 IMAGE_SIZE_PX = 1024
-SIM_URI = "sim://?scene=room&noise=1"
+SIM_URI = "sim://?scene=room&noise=1&fps=30"  # 30 Hz: a live view needs no more
 RIG_AXES = {"x": "rail_mm", "a": "turntable_deg"}
 
 # The bench: a rail along the room's x axis carrying a turntable about the vertical, the
@@ -86,7 +86,11 @@ class Lab:
         self.model = rig_model or RigModel.from_toml(DEFAULT_RIG_MODEL)
         self.camera_uri = camera_uri or SIM_URI
         self.simulated_camera = self.camera_uri.startswith("sim:")
-        self._lock = threading.RLock()
+        # Moves are serialised by one lock and frames by another, so that a live view keeps
+        # streaming and stop() gets through while a move is under way (GrblRig's status and
+        # realtime commands are thread-safe).
+        self._motion_lock = threading.Lock()
+        self._camera_lock = threading.Lock()
         self._emulator = None
         self._device = None
         self._rig = None
@@ -109,23 +113,21 @@ class Lab:
     # --- rig ---------------------------------------------------------------------------------
 
     def home(self) -> dict[str, float]:
-        with self._lock:
+        with self._motion_lock:
             return self._rig.home()
 
     def move(self, **targets: float) -> dict[str, float]:
         """Move to absolute axis values (e.g. rail_mm=150, turntable_deg=15); blocks until idle
         and returns the position the rig reports."""
-        with self._lock:
+        with self._motion_lock:
             self._rig.move_to(**targets)
             return self._rig.wait_idle()
 
     def stop(self) -> str:
-        with self._lock:
-            return self._rig.stop().value
+        return self._rig.stop().value
 
     def position(self) -> dict[str, float]:
-        with self._lock:
-            return self._rig.position()
+        return self._rig.position()
 
     def rig_motion(self, position_a: dict[str, float],
                    position_b: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
@@ -136,7 +138,7 @@ class Lab:
 
     def capture(self, timeout_ms: int = 5000) -> Shot:
         """A frame taken after the rig reports where it is (the sim renders from that pose)."""
-        with self._lock:
+        with self._motion_lock, self._camera_lock:  # not while the rig moves
             position = self._rig.position()
             if self.simulated_camera:
                 pose = self._sim_pose(position)
@@ -149,13 +151,13 @@ class Lab:
 
     def live_frame(self, timeout_ms: int = 1000) -> np.ndarray:
         """The latest frame (for a live view), from the current rig pose."""
-        with self._lock:
+        with self._camera_lock:
             if self.simulated_camera and self._rig.position_known:
                 self._device.set_pose(*self._sim_pose(self._rig.position()))
             return self._device.next_frame(timeout_ms=timeout_ms).array.copy()
 
     def status(self) -> dict:
-        with self._lock:
+        with self._camera_lock:
             state = self._rig.state
             return {"camera_uri": self.camera_uri, "rig_url": self.rig_url,
                     "rig_state": state.value, "position_known": self._rig.position_known,
