@@ -3,7 +3,8 @@
 "use strict";
 
 const $ = (id) => document.getElementById(id);
-const REFRESH_MS = 500;
+// ~10 updates a second (issue 6); the next request leaves only when the last has answered.
+const REFRESH_MS = 100;
 let latest = null;
 
 function pixel(p, digits) {
@@ -107,6 +108,8 @@ window.addEventListener("DOMContentLoaded", () => {
       omni.say(error.message, true);
     }
   });
-  refresh();
-  setInterval(refresh, REFRESH_MS);
+  const loop = async () => {
+    try { await refresh(); } finally { setTimeout(loop, REFRESH_MS); }
+  };
+  loop();
 });
