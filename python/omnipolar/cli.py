@@ -20,6 +20,9 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     session.register(commands)
     demo.register(commands)
     capture_cli.register(commands)
+    from omnipolar.calib import cli as calib_cli
+
+    calib_cli.register(commands)
     try:
         from omnipolar.rig import cli as rig_cli
     except ImportError:  # the rig layer needs pyserial

@@ -4,5 +4,6 @@
     rim = calib.fit_rim(image)   # .center (u, v), .radius, .center_sigma, .radius_sigma, .points
 """
 
+from omnipolar._core.calib import detect_corners  # noqa: F401  (checkerboard corners)
 from omnipolar.calib.board import *  # noqa: F401,F403  (checkerboard calibration, interop)
 from omnipolar.calib.rim import *  # noqa: F401,F403  (rim fit, pattern, alignment)

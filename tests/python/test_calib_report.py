@@ -1,0 +1,238 @@
+"""`omnipolar calibrate` and its report on the real sets: checkerboard corners detected on
+catadioptric images, the calibration, the report's files and numbers, and the errors."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from omnipolar import calib
+from omnipolar._core import calib as _calib
+from omnipolar.calib import cli
+from omnipolar.calib.report import write_report
+
+DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
+VMR = DATA / "ocamcalib_vmr"
+MEI = DATA / "mei_paracatadioptric"
+GSOC = DATA / "opencv_omnidir_gsoc" / "omnidir_images"
+
+needs_data = pytest.mark.skipif(not VMR.is_dir() or not MEI.is_dir(),
+                                reason=f"real sets not in {DATA}")
+
+# OpenCV's cv2.omnidir.calibrate on the set's reference corners, unified model without
+# distortion, gives 0.36 px (ocamcalib_vmr/SOURCE.md); our corners and fit measured 0.364 px.
+# 0.45 px allows the JPEG noise of other corner detections and still fails a wrong board order.
+VMR_RMS_BOUND_PX = 0.45
+# The reference corners of VMR are good (0.33 px RMS fits): ours agree to a median of
+# 0.16-0.26 px per view; 0.3 px fails a detector that is off by a pixel at most corners.
+VMR_MEDIAN_AGREEMENT_PX = 0.3
+
+
+def reference_corners(path: Path) -> dict:
+    """image name -> ((M, 2) pixels, (M, 3) board mm) of a derived_corners_*.txt file."""
+    out: dict = {}
+    for line in path.read_text().splitlines():
+        if line.startswith("#") or not line.strip():
+            continue
+        f = line.split()
+        px, mm = out.setdefault(f[0], ([], []))
+        px.append([float(f[2]), float(f[3])])
+        mm.append([float(f[4]), float(f[5]), float(f[6])])
+    return {k: (np.array(px), np.array(mm)) for k, (px, mm) in out.items()}
+
+
+def grey(path: Path) -> np.ndarray:
+    with Image.open(path) as image:
+        return np.ascontiguousarray(np.asarray(image.convert("L")))
+
+
+@pytest.fixture(scope="module")
+def vmr_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("vmr_report")
+    code = cli.main(["calibrate", str(VMR), "--board", "6x7", "--square-mm", "30", "--model",
+                     "unified", "--out", str(out / "report"), "--export-opencv",
+                     str(out / "omnidir.yml"), "--export-kalibr", str(out / "camchain.yaml"),
+                     "--quiet"])
+    return code, out
+
+
+@needs_data
+def test_report_files_exist_and_are_not_trivial(vmr_run):
+    code, out = vmr_run
+    assert code == 0
+    report = out / "report"
+    html = (report / "report.html").read_text()
+    for name in ("residuals.png", "coverage.png", "per_view.png", "rim.png"):
+        assert f'src="{name}"' in html
+        with Image.open(report / name) as png:
+            assert png.format == "PNG" and png.width >= 600 and png.height >= 350
+            # A drawn figure, not a blank canvas: many distinct colours.
+            assert len(png.convert("RGB").getcolors(maxcolors=1 << 20)) > 200
+    doc = json.loads((report / "report.json").read_text())
+    assert len(doc["views"]) == 10 and all(v["used"] for v in doc["views"])
+    assert all(len(v["residuals_px"]) == 42 for v in doc["views"])
+    assert doc["rim"] is not None and len(doc["rim"]["points_px"]) > 100
+    assert sum(doc["figures"]["coverage"]["corner_counts"]) == 420
+    # The exports read back as the calibrated camera (fitted without skew for Kalibr).
+    K = np.array(doc["calibration"]["K"])
+    for read in (calib.read_opencv_omnidir(out / "omnidir.yml"),
+                 calib.read_kalibr_camchain(out / "camchain.yaml")):
+        np.testing.assert_allclose(read.camera.K, K, rtol=1e-12)
+        assert read.camera.xi == pytest.approx(doc["calibration"]["mirror_params"][0], rel=1e-12)
+    assert K[0, 1] == 0.0
+
+
+@needs_data
+def test_report_numbers_are_the_calibration_result(vmr_run):
+    """report.json equals a calibration run here on the same detected corners."""
+    _, out = vmr_run
+    doc = json.loads((out / "report" / "report.json").read_text())
+    names = [v["name"] for v in doc["views"]]
+    assert names == [f"VMRImage{i}.jpg" for i in range(10)]
+    corners = [_calib.detect_corners(grey(VMR / n), (6, 7)) for n in names]
+    for v, c in zip(doc["views"], corners):
+        np.testing.assert_array_equal(np.array(v["corners_px"]), c)
+    board = cli.board_points(6, 7, 30.0)
+    result = calib.calibrate([board] * 10, corners, model="unified", image_size=(1024, 768),
+                             fix_skew=True)
+    cal = doc["calibration"]
+    assert cal["rms_px"] == result.rms_px
+    assert [v["rms_px"] for v in doc["views"]] == result.per_view_rms_px
+    np.testing.assert_array_equal(np.array(cal["K"]), result.camera.K)
+    assert cal["corners_used"] == result.corners_used == 420
+    assert result.rms_px < VMR_RMS_BOUND_PX
+    # The residual vectors are the ones whose RMS the calibration reports.
+    for v, rms in zip(doc["views"], result.per_view_rms_px):
+        r = np.array(v["residuals_px"])
+        assert np.sqrt(np.mean(np.sum(r**2, axis=1))) == pytest.approx(rms, abs=1e-9)
+
+
+@needs_data
+def test_vmr_corners_agree_with_the_reference():
+    refs = reference_corners(VMR / "derived_corners_VMRImagePts.txt")
+    for name, (ref_px, _) in sorted(refs.items()):
+        found = _calib.detect_corners(grey(VMR / name), (6, 7))
+        assert found is not None and found.shape == (42, 2), name
+        # Order-free: each detected corner's nearest reference corner (corners are ~20 px
+        # apart, so the nearest one is its twin).
+        nearest = np.linalg.norm(found[:, None] - ref_px[None], axis=2).min(axis=1)
+        assert np.median(nearest) < VMR_MEDIAN_AGREEMENT_PX, (name, np.median(nearest))
+        assert np.all(nearest < 2.0), (name, nearest.max())
+
+
+@needs_data
+def test_mei_our_corners_calibrate_better_than_the_reference_corners():
+    """On the Mei set the reference corners are 'only moderately accurate' (SOURCE.md) and some
+    sit visibly off the corners: ours, all 10 views found, give a lower unified RMS (measured
+    0.65 px against 1.08 px)."""
+    refs = reference_corners(MEI / "derived_corners_calibDataMEI.txt")
+    names = sorted(refs)
+    ours = [_calib.detect_corners(grey(MEI / n), (6, 8)) for n in names]
+    assert all(c is not None for c in ours)
+    board = cli.board_points(6, 8, 42.0)
+    mine = calib.calibrate([board] * 10, ours, model="unified", image_size=(1280, 1024))
+    theirs = calib.calibrate([refs[n][1] for n in names], [refs[n][0] for n in names],
+                             model="unified", image_size=(1280, 1024))
+    assert not mine.rejected
+    assert mine.rms_px < theirs.rms_px
+    assert mine.rms_px < 0.8
+
+
+# The gsoc lens sits off the mirror's axis: without distortion the unified fit leaves ~2 px
+# (OpenCV's omnidir on the same corners: 1.9 px); with radial-tangential distortion both give
+# 0.38 px on all 18 views. 0.5 px on six of them fails a fit that ignores the distortion.
+GSOC_RADTAN_RMS_BOUND_PX = 0.5
+
+
+@pytest.mark.skipif(not GSOC.is_dir(), reason=f"no {GSOC}")
+def test_gsoc_with_lens_distortion(tmp_path):
+    # The JPEGs' board has 6x9 inner corners (not the 7x10 of omni_calib_data.xml's views).
+    folder = tmp_path / "gsoc"
+    folder.mkdir()
+    for i in (1, 4, 7, 10, 13, 16):
+        shutil.copy(GSOC / f"{i}.jpg", folder)
+    assert cli.main(["calibrate", str(folder), "--board", "6x9", "--square-mm", "50",
+                     "--distortion", "radtan", "--out", str(tmp_path / "r"), "--quiet"]) == 0
+    doc = json.loads((tmp_path / "r" / "report.json").read_text())
+    assert [v["name"] for v in doc["views"]] == [f"{i}.jpg" for i in (1, 4, 7, 10, 13, 16)]
+    assert all(v["used"] and len(v["corners_px"]) == 54 for v in doc["views"])
+    cal = doc["calibration"]
+    assert cal["rms_px"] < GSOC_RADTAN_RMS_BOUND_PX
+    assert abs(cal["distortion"][2]) > 1e-3  # the tangential term the off-axis lens needs
+    # write_report checked that its distortion-aware residuals reproduce every view's RMS.
+    for v in doc["views"]:
+        r = np.array(v["residuals_px"])
+        assert np.sqrt(np.mean(np.sum(r**2, axis=1))) == pytest.approx(v["rms_px"], abs=1e-9)
+
+
+@needs_data
+def test_replay_of_a_recording_folder_reads_the_same_views(tmp_path):
+    """replay:// (the capture backend) and the Pillow folder reader give the same pixels, and
+    the command calibrates from a replay, the board searched within the rim."""
+    folder = tmp_path / "views"
+    folder.mkdir()
+    for i in (0, 3, 5, 8):
+        Image.fromarray(grey(VMR / f"VMRImage{i}.jpg")).save(folder / f"view{i}.png")
+    names, images = cli.read_views(str(folder))
+    replay_names, replay_images = cli.read_views(f"replay://{folder}")
+    assert names == [f"view{i}.png" for i in (0, 3, 5, 8)]
+    assert len(replay_images) == 4
+    for a, b in zip(images, replay_images):
+        np.testing.assert_array_equal(a, b)
+    assert cli.main(["calibrate", f"replay://{folder}", "--board", "6x7", "--square-mm", "30",
+                     "--out", str(tmp_path / "r"), "--rim-mask", "--quiet"]) == 0
+    doc = json.loads((tmp_path / "r" / "report.json").read_text())
+    assert doc["views"][0]["name"] == "frame 0" and doc["calibration"]["rms_px"] < 0.5
+
+
+def test_folder_without_a_board_exits_2(tmp_path):
+    for i in range(2):
+        image = calib.render_rim_image(320, 240, center=(160, 120), radius=100, seed=i + 1)
+        Image.fromarray(image).save(tmp_path / f"empty{i}.png")
+    run = subprocess.run([sys.executable, "-m", "omnipolar.calib.cli", "calibrate", str(tmp_path),
+                          "--board", "6x8", "--square-mm", "42", "--quiet",
+                          "--out", str(tmp_path / "out")],
+                         capture_output=True, text=True, timeout=60)
+    assert run.returncode == 2, run.stderr
+    assert "no view of 2 shows a board of 6x8 inner corners" in run.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_bad_arguments(tmp_path, capsys):
+    assert cli.main(["calibrate", str(tmp_path / "missing"), "--board", "6x8",
+                     "--square-mm", "42"]) == 2
+    assert "not a folder" in capsys.readouterr().err
+    assert cli.main(["calibrate", str(tmp_path), "--board", "6x8", "--square-mm", "42"]) == 2
+    assert "no images" in capsys.readouterr().err
+    for board, square in (("2x8", "42"), ("6by8", "42"), ("6x8", "-1")):
+        with pytest.raises(SystemExit) as exit_info:
+            cli.main(["calibrate", str(tmp_path), "--board", board, "--square-mm", square])
+        assert exit_info.value.code == 2
+    with pytest.raises(ValueError, match="pattern_size must be"):
+        _calib.detect_corners(np.zeros((64, 64), np.uint8), (6,))
+    with pytest.raises(ValueError, match="mask must be"):
+        _calib.detect_corners(np.zeros((64, 64), np.uint8), (6, 8),
+                              mask=np.zeros((32, 64), np.uint8))
+
+
+@needs_data
+def test_report_refuses_corners_that_do_not_match_the_result(tmp_path):
+    """The report recomputes the residuals from the camera and poses; a view whose pixels are
+    not the ones calibrated is caught rather than drawn."""
+    names = [f"VMRImage{i}.jpg" for i in (0, 1, 2, 3)]
+    corners = [_calib.detect_corners(grey(VMR / n), (6, 7)) for n in names]
+    board = cli.board_points(6, 7, 30.0)
+    result = calib.calibrate([board] * 4, corners, model="unified", image_size=(1024, 768))
+    write_report(tmp_path / "ok", result, [board] * 4, corners)
+    shifted = [c.copy() for c in corners]
+    shifted[2] += 0.5
+    with pytest.raises(ValueError, match="view 2: recomputed RMS"):
+        write_report(tmp_path / "bad", result, [board] * 4, shifted)
+    shutil.rmtree(tmp_path / "ok")
