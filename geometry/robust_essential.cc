@@ -303,7 +303,9 @@ std::optional<RobustEssential> EstimateEssentialRansac(const Eigen::Ref<const Ro
       ++models_scored;
       if (cost >= best_cost) continue;
       // Local optimisation: TLSQ on the inliers while it lowers the cost.
-      std::vector<Eigen::Index> in = scorer.Inliers(*E), refined_in;
+      // The first fit takes the pairs within twice the threshold: a model from a noisy minimal
+      // sample holds only part of the inliers within the threshold itself.
+      std::vector<Eigen::Index> in = scorer.Inliers(*E, 2.0), refined_in;
       for (int lo = 0; lo < options.local_iterations; ++lo) {
         if (static_cast<int>(in.size()) < kMinPairs) break;
         const std::optional<Eigen::Matrix3d> refined = Fit(obs, in, &scorer, &*E);
@@ -321,14 +323,19 @@ std::optional<RobustEssential> EstimateEssentialRansac(const Eigen::Ref<const Ro
   }
   if (!best || best_inliers < kMinPairs) return std::nullopt;
 
-  // Final polish of the best model: a model from a noisy minimal sample whose first local fit
-  // stopped early can sit a pixel off the inliers near the image's edges. Fits on the pairs
-  // within a threshold shrinking from 2x to 1x, kept while the cost falls, draw it back.
-  for (double scale : {2.0, 1.5, 1.25, 1.0, 1.0, 1.0}) {
+  // Final polish of the best model: a model from a noisy minimal sample can sit a pixel off
+  // the inliers near the image's edges, and the pixel weights it gives the fit can hold the
+  // weighted fit at a wrong fixed point. So the first fit is unweighted (it does not depend on
+  // the model), on the pairs within 3x the threshold; weighted fits follow over a threshold
+  // shrinking to 1x, each kept if it lowers the cost.
+  bool weighted = false;
+  for (double scale : {3.0, 2.0, 1.5, 1.25, 1.0, 1.0, 1.0, 1.0}) {
     const std::vector<Eigen::Index> in = scorer.Inliers(*best, scale);
     if (static_cast<int>(in.size()) < kMinPairs) break;
-    const std::optional<Eigen::Matrix3d> refined = Fit(obs, in, &scorer, &*best);
-    if (!refined) break;
+    const std::optional<Eigen::Matrix3d> refined =
+        weighted ? Fit(obs, in, &scorer, &*best) : Fit(obs, in);
+    weighted = true;
+    if (!refined) continue;
     int refined_inliers = 0;
     const double refined_cost = scorer.Cost(*refined, &refined_inliers, best_cost);
     if (refined_cost < best_cost) best = refined, best_cost = refined_cost;
