@@ -24,7 +24,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_common import pin_to_one_core  # noqa: E402
 from omnipolar import calib  # noqa: E402
 
-DATA = Path("/work/shared/data")
+# ../shared/data beside the repository, or $OMNIPOLAR_SHARED_DATA.
+DATA = Path(os.environ.get("OMNIPOLAR_SHARED_DATA",
+                          Path(__file__).resolve().parents[2] / "shared" / "data"))
 
 
 def load_corner_text(path: Path):

@@ -18,7 +18,7 @@ from omnipolar._core import calib as _calib
 from omnipolar.calib import cli
 from omnipolar.calib.report import write_report
 
-DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
+from shared_data import DATA
 VMR = DATA / "ocamcalib_vmr"
 MEI = DATA / "mei_paracatadioptric"
 GSOC = DATA / "opencv_omnidir_gsoc" / "omnidir_images"

@@ -1,9 +1,8 @@
 """omnipolar.calib.calibrate: synthetic boards with known truth, OpenCV's projection of our
-result, and the real sets of /work/shared/data against RMS figures measured for OpenCV."""
+result, and the real sets of ../shared/data against RMS figures measured for OpenCV."""
 
 import json
 from collections import OrderedDict
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,7 +12,7 @@ from omnipolar import calib
 
 cv2 = pytest.importorskip("cv2")
 
-DATA = Path("/work/shared/data")
+from shared_data import DATA
 NOISE_PX = 0.3  # a good corner detector's error, per axis
 # Each estimate within 5 of its standard deviations (from result.covariance) of the truth: a
 # 6e-7 chance per parameter of failing when the covariance is right.

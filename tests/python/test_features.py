@@ -2,13 +2,13 @@
 against the simulator's ground truth: two views of the textured room rendered at known poses."""
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 import omnipolar as op
 from conftest import rotation
+from shared_data import DATA
 from omnipolar import _core, capture
 from omnipolar.demo import paper_camera
 
@@ -22,7 +22,7 @@ SIDE_PX = 1024
 # wrong match lands anywhere on the mirror, hundreds of pixels off but for the few that fall
 # near the conic by chance.
 EPIPOLAR_TOL_PX = 2.0
-KIT_DIR = Path("/work/shared/data/kit_omnicam_stereo")
+KIT_DIR = DATA / "kit_omnicam_stereo"
 
 
 @pytest.fixture(scope="module")

@@ -2,7 +2,6 @@
 exact mirror <-> unified conversion checked by projecting the same scene through both."""
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,7 +11,7 @@ from omnipolar import calib
 
 cv2 = pytest.importorskip("cv2")
 
-DATA = Path("/work/shared/data")
+from shared_data import DATA
 # Closed forms of a few operations: they agree to rounding (~1e-13); 1e-9 relative is the bound.
 RELATIVE_PIXEL_TOLERANCE = 1e-9
 

@@ -13,14 +13,13 @@ a set are checked for consistency (same camera, same rim).
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from omnipolar import calib
 
-DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
+from shared_data import DATA
 cv2 = pytest.importorskip("cv2")
 
 
