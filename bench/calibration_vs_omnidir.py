@@ -12,6 +12,7 @@ physical mirror models are listed beside them. Time: one call each, single core.
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from collections import OrderedDict
