@@ -56,17 +56,21 @@ void PaintBorder(cv::Mat& mask, const std::vector<cv::Point>& polygon, double ma
 
 }  // namespace
 
-cv::Mat AnnulusMask(const Camera& cam, int width, int height, double reflection_half_angle_rad,
-                    double margin_px) {
-  Require(width >= 1 && width <= 16384 && height >= 1 && height <= 16384,
-          "mask size must be in 1..16384, got " + std::to_string(width) + " x " +
-              std::to_string(height));
+void CheckAnnulusOptions(double reflection_half_angle_rad, double margin_px) {
   Require(std::isfinite(reflection_half_angle_rad) && reflection_half_angle_rad >= 0.0 &&
               reflection_half_angle_rad < M_PI / 2,
           "reflection_half_angle_rad must be in [0, pi/2), got " +
               std::to_string(reflection_half_angle_rad));
   Require(std::isfinite(margin_px) && margin_px >= 0.0 && margin_px <= 1000.0,
           "margin_px must be in [0, 1000], got " + std::to_string(margin_px));
+}
+
+cv::Mat AnnulusMask(const Camera& cam, int width, int height, double reflection_half_angle_rad,
+                    double margin_px) {
+  Require(width >= 1 && width <= 16384 && height >= 1 && height <= 16384,
+          "mask size must be in 1..16384, got " + std::to_string(width) + " x " +
+              std::to_string(height));
+  CheckAnnulusOptions(reflection_half_angle_rad, margin_px);
 
   cv::Mat mask;
   const std::vector<cv::Point> rim = Polygon(cam.RimPixels(kBorderSamples));

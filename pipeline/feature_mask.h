@@ -27,4 +27,8 @@ namespace omnipolar {
 cv::Mat AnnulusMask(const Camera& cam, int width, int height, double reflection_half_angle_rad,
                     double margin_px);
 
+// The checks AnnulusMask makes of its half-angle and margin, for callers that validate options
+// before any work. Throws std::invalid_argument.
+void CheckAnnulusOptions(double reflection_half_angle_rad, double margin_px);
+
 }  // namespace omnipolar

@@ -126,12 +126,7 @@ void FeatureOptions::Check() const {
           "max_features must be in 1..100000, got " + std::to_string(max_features));
   Require(downscale >= 1 && downscale <= 4,
           "downscale must be in 1..4, got " + std::to_string(downscale));
-  Require(std::isfinite(reflection_half_angle_rad) && reflection_half_angle_rad >= 0.0 &&
-              reflection_half_angle_rad < M_PI / 2,
-          "reflection_half_angle_rad must be in [0, pi/2), got " +
-              std::to_string(reflection_half_angle_rad));
-  Require(std::isfinite(margin_px) && margin_px >= 0.0 && margin_px <= 1000.0,
-          "margin_px must be in [0, 1000], got " + std::to_string(margin_px));
+  CheckAnnulusOptions(reflection_half_angle_rad, margin_px);
   Require(std::isfinite(akaze_threshold) && akaze_threshold > 0.0,
           "akaze_threshold must be > 0, got " + std::to_string(akaze_threshold));
   Require(akaze_octave_layers >= 1 && akaze_octave_layers <= 8,

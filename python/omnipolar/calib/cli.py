@@ -232,14 +232,10 @@ def register(subparsers) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="omnipolar")
-    register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    try:
-        return int(args.run(args) or 0)
-    except (ValueError, OSError) as error:
-        print(f"omnipolar {args.command}: {error}", file=sys.stderr)
-        return 2
+    """``python -m omnipolar.calib.cli calibrate ...``: the same as ``omnipolar calibrate``."""
+    from omnipolar.cli import main as omnipolar_main
+
+    return omnipolar_main(sys.argv[1:] if argv is None else argv)
 
 
 if __name__ == "__main__":
