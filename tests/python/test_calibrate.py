@@ -162,3 +162,26 @@ def test_real_set_hyperbolic_and_parabolic_fits():
     r = calib.calibrate(obj, img, model="parabolic", image_size=size, loss="squared")
     assert r.rms_px < 1.70 and r.rejected == []
     assert isinstance(r.camera, op.ParabolicCamera)
+
+
+def test_own_corners_squared_loss_gives_opencvs_rms():
+    """On corners our detector found (gsoc, 8 views, 6x9 inner corners), the squared loss
+    reaches the RMS that cv2.omnidir.calibrate reaches on the same corners, in this run."""
+    from omnipolar.calib.cli import board_points, read_views
+
+    _, images = read_views(str(DATA / "opencv_omnidir_gsoc" / "omnidir_images"))
+    corners = [calib.detect_corners(image, (6, 9)) for image in images[:8]]
+    found = [c for c in corners if c is not None]
+    assert len(found) == 8
+    board = board_points(6, 9, 1.0)
+    height, width = images[0].shape
+    ours = calib.calibrate([board] * len(found), found, model="unified",
+                           image_size=(width, height), loss="squared")
+    flags = (cv2.omnidir.CALIB_FIX_K1 | cv2.omnidir.CALIB_FIX_K2 | cv2.omnidir.CALIB_FIX_P1
+             | cv2.omnidir.CALIB_FIX_P2)
+    rms, *_, kept = cv2.omnidir.calibrate(
+        [board.reshape(-1, 1, 3)] * len(found), [c.reshape(-1, 1, 2) for c in found],
+        (width, height), np.eye(3), np.array([[1.0]]), np.zeros((1, 4)), flags,
+        (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-8))
+    assert len(np.ravel(kept)) == len(found) and not ours.rejected
+    assert ours.rms_px <= rms * 1.001, (ours.rms_px, rms)

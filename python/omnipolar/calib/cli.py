@@ -166,7 +166,7 @@ def run(args) -> int:
     board = board_points(cols, rows, args.square_mm)
     result = calib.calibrate([board] * len(images), image_points, model=args.model,
                              image_size=(width, height),
-                             distortion=args.distortion,
+                             distortion=args.distortion, loss=args.loss,
                              fix_skew=args.export_kalibr is not None)
     out = Path(args.out)
     html_path = write_report(out, result, [board] * len(images), image_points, view_names=names,
@@ -218,6 +218,9 @@ def register(subparsers) -> None:
     p.add_argument("--distortion", choices=("none", "radtan"), default="none",
                    help="lens distortion to fit: none (default) or radtan (OpenCV's k1, k2, p1, "
                    "p2; a lens off the mirror's axis needs it)")
+    p.add_argument("--loss", choices=("huber", "cauchy", "squared"), default="huber",
+                   help="robust loss on the corners' pixel residuals (default huber, 1 px); "
+                   "squared is what cv2.omnidir minimises (same RMS on the same corners)")
     p.add_argument("--out", default="calibration_report", metavar="DIR",
                    help="report folder (default: ./calibration_report)")
     p.add_argument("--export-opencv", metavar="FILE.yml",
