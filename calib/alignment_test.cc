@@ -116,6 +116,16 @@ TEST(Alignment, RimAloneCannotSeparateShiftFromTilt) {
   EXPECT_NEAR(result.misplacement.offset_mm.z(), Truth().offset_mm.z(), 0.01);
   // sigma of the lateral offset from the rim alone: at least 10x what features give (0.05 mm).
   EXPECT_GT(std::sqrt(result.covariance(0, 0)), 0.5);
+  // ... and the advice does not send the assembler along that direction, but says so.
+  int undetermined = 0;
+  for (const std::string& line : AlignmentAdvice(result)) {
+    const bool sideways = line.rfind("move the camera", 0) == 0 &&
+                          line.find(" along ") != std::string::npos;
+    EXPECT_FALSE(sideways) << line;
+    EXPECT_NE(line.rfind("tilt the camera", 0), 0u) << line;
+    undetermined += line.find("not determined") != std::string::npos;
+  }
+  EXPECT_GE(undetermined, 1);
 }
 
 TEST(Alignment, AdviceNamesUnitsAndDirections) {
