@@ -542,20 +542,25 @@ TEST_P(ProjectCameraFixture, AppliesFrameRateExposureAndGain) {
   ASSERT_TRUE(n.ok()) << n.status().ToString();
   EXPECT_EQ(n->validity, ConfigValidity::kValid);
   ASSERT_TRUE(camera.Start().ok());
-  std::optional<Frame> first;
-  Frame last;
-  for (int i = 0; i < 11; ++i) {
+  std::optional<Frame> previous;
+  std::vector<double> periods_ms;
+  for (int i = 0; i < 16; ++i) {
     Result<Frame> frame = camera.WaitFrame(1000);
     ASSERT_TRUE(frame.ok()) << frame.status().ToString();
     EXPECT_DOUBLE_EQ(frame->exposure_us, 5000.0);
     EXPECT_DOUBLE_EQ(frame->gain_db, 3.0);
-    if (!first) first = frame.value();
-    last = frame.value();
+    if (previous && frame->sequence > previous->sequence) {
+      periods_ms.push_back((frame->timestamp_ns - previous->timestamp_ns) /
+                           static_cast<double>(frame->sequence - previous->sequence) / 1e6);
+    }
+    previous = frame.value();
   }
-  // 50 Hz: 20 ms a frame on average (host timestamps: allow scheduling jitter).
-  ASSERT_GT(last.sequence, first->sequence);
-  const double period_ms = (last.timestamp_ns - first->timestamp_ns) /
-                           static_cast<double>(last.sequence - first->sequence) / 1e6;
+  // 50 Hz: 20 ms a frame. Host timestamps carry the receiver's scheduling jitter (a loaded CI
+  // machine delays a frame by tens of ms now and then), so the median interval is compared.
+  ASSERT_GE(periods_ms.size(), 10u);
+  std::nth_element(periods_ms.begin(), periods_ms.begin() + periods_ms.size() / 2,
+                   periods_ms.end());
+  const double period_ms = periods_ms[periods_ms.size() / 2];
   EXPECT_NEAR(period_ms, 20.0, 2.0);
 }
 
