@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 import omnipolar as op
+from omnipolar.demo import spread_indices
 
 COLOURS = ["tab:red", "tab:green", "tab:blue", "tab:orange", "tab:purple", "tab:cyan"]
 
@@ -99,14 +100,12 @@ def _figure_9(plt, result, image_a, image_b, cam, path: Path) -> None:
 
 
 def _spread(u: np.ndarray, candidates: np.ndarray, count: int) -> list[int]:
-    """`count` of the candidate rows spread in azimuth about the image centre."""
+    """`count` of the candidate rows spread in azimuth about their centre."""
     if len(candidates) == 0:
         return []
-    centre = u[candidates].mean(axis=0)
-    azimuth = np.arctan2(u[candidates, 1] - centre[1], u[candidates, 0] - centre[0])
-    order = candidates[np.argsort(azimuth)]
-    count = min(count, len(order))
-    return [int(order[k * len(order) // count]) for k in range(count)]
+    picked = spread_indices(u[candidates], u[candidates].mean(axis=0),
+                            min(count, len(candidates)))
+    return [int(candidates[k]) for k in picked]
 
 
 def _residuals(plt, result, report: dict, path: Path) -> None:
