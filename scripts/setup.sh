@@ -12,6 +12,7 @@ apt_packages=(
   libaravis-dev aravis-tools libusb-1.0-0-dev libglib2.0-dev
   libv4l-dev libcamera-dev
   iproute2 util-linux
+  clang-format
   chromium
 )
 
