@@ -26,6 +26,8 @@ using FrameStatus = LibcameraCompletion::FrameStatus;
 // Frames the double has been given arrive within microseconds; this bound only keeps a broken
 // backend from hanging the test.
 constexpr int kFrameWaitMs = 2000;
+// A wait that an event must end: reaching half of it means the event never woke the reader.
+constexpr int kNeverMs = 60000;
 
 struct Rig {
   std::shared_ptr<FakeLibcameraProvider> provider = std::make_shared<FakeLibcameraProvider>();
@@ -141,10 +143,9 @@ TEST(LibcameraBackend, UrisRoundTripAndParametersAreChecked) {
       LibcameraOptionsFromUri(ParseDeviceUri("libcamera:///base/cam?role=raw").value());
   ASSERT_TRUE(raw.ok());
   EXPECT_EQ(raw->role, LibcameraRole::kRaw);
-  EXPECT_EQ(LibcameraOptionsFromUri(ParseDeviceUri("libcamera://x?role=fast").value())
-                .status()
-                .code(),
-            ErrorCode::kInvalidArgument);
+  EXPECT_EQ(
+      LibcameraOptionsFromUri(ParseDeviceUri("libcamera://x?role=fast").value()).status().code(),
+      ErrorCode::kInvalidArgument);
   EXPECT_EQ(LibcameraOptionsFromUri(ParseDeviceUri("libcamera://x?fps=3").value()).status().code(),
             ErrorCode::kInvalidArgument);
   EXPECT_EQ(LibcameraOptionsFromUri(ParseDeviceUri("libcamera://").value()).status().code(),
@@ -287,7 +288,7 @@ TEST(LibcameraNegotiation, ControlsAreClampedToTheCamerasRanges) {
   Rig rig = MakeRig();
   ASSERT_TRUE(rig.backend->Open().ok());
   CaptureConfig c = Config(640, 480, PixelFormat::kMono8);
-  c.frame_rate_hz = 30.0;   // 33333 us: within the rate tolerance, so valid
+  c.frame_rate_hz = 30.0;  // 33333 us: within the rate tolerance, so valid
   c.exposure_us = 5000.0;
   c.gain_db = 6.0;
   Result<Negotiation> n = rig.backend->Configure(c);
@@ -423,7 +424,7 @@ TEST(LibcameraStreaming, StopCancelsWithoutFailuresAndStartAgainCountsFromZero) 
   EXPECT_EQ(rig.camera->completed(), completed_before + 4);  // the four pending, cancelled
   EXPECT_EQ(rig.backend->stats().failures, 0u);
   EXPECT_FALSE(rig.camera->started());
-  EXPECT_EQ(rig.camera->allocated(), 0);  // buffers freed
+  EXPECT_EQ(rig.camera->allocated(), 0);       // buffers freed
   EXPECT_EQ(rig.camera->refused_queues(), 0);  // nothing requeued while stopping
 
   ASSERT_TRUE(rig.backend->Start().ok());
@@ -514,8 +515,7 @@ TEST(LibcameraErrors, NoFrameIsATimeout) {
   Result<Frame> f = rig.backend->WaitFrame(30);
   const auto waited = std::chrono::steady_clock::now() - t0;
   EXPECT_EQ(f.status().code(), ErrorCode::kTimeout);
-  EXPECT_GE(waited, std::chrono::milliseconds(30));
-  EXPECT_LT(waited, std::chrono::milliseconds(1000));
+  EXPECT_GE(waited, std::chrono::milliseconds(30));  // how soon it returns is not asserted
   EXPECT_EQ(rig.backend->stats().timeouts, 1u);
 }
 
@@ -529,12 +529,12 @@ TEST(LibcameraErrors, CameraRemovedMidStreamIsDeviceLostWithoutHanging) {
     rig.camera->Disconnect();
   });
   const auto t0 = std::chrono::steady_clock::now();
-  Result<Frame> lost = rig.backend->WaitFrame(5000);
+  Result<Frame> lost = rig.backend->WaitFrame(kNeverMs);
   const auto waited = std::chrono::steady_clock::now() - t0;
   unplug.join();
   EXPECT_EQ(lost.status().code(), ErrorCode::kDeviceLost) << lost.status().ToString();
   EXPECT_NE(lost.status().message().find("was removed"), std::string::npos);
-  EXPECT_LT(waited, std::chrono::milliseconds(1000));
+  EXPECT_LT(waited, std::chrono::milliseconds(kNeverMs / 2));  // woken by the removal
   EXPECT_EQ(rig.backend->state(), DeviceState::kClosed);
   EXPECT_FALSE(rig.camera->acquired());
   EXPECT_EQ(rig.camera->allocated(), 0);

@@ -11,6 +11,7 @@
 #include <condition_variable>
 #include <exception>
 #include <mutex>
+#include <optional>
 #include <sstream>
 #include <thread>
 
@@ -142,29 +143,47 @@ struct SimBackend::Impl {
   Eigen::Vector3d t;
   std::array<PoseRecord, kPoseHistory> history;
 
+  std::atomic<std::uint64_t> skipped_slots{0};  // paced slots missed while the machine stalled
+
   void RenderLoop();
-  // Waits until the next frame is due; false when asked to stop.
-  bool WaitForFrame(std::chrono::steady_clock::time_point* next_due);
+  // Waits until the next frame is due and returns its sequence number; nullopt when asked to
+  // stop. Paced, frame k's exposure ends at start + k * period (*timestamp_ns, CLOCK_MONOTONIC)
+  // and the wait ends no earlier than that; otherwise *timestamp_ns is 0 (stamped when done).
+  std::optional<std::uint64_t> WaitForFrame(std::chrono::steady_clock::time_point start,
+                                            std::uint64_t next, std::int64_t* timestamp_ns);
 };
 
-bool SimBackend::Impl::WaitForFrame(std::chrono::steady_clock::time_point* next_due) {
+std::optional<std::uint64_t> SimBackend::Impl::WaitForFrame(
+    std::chrono::steady_clock::time_point start, std::uint64_t next, std::int64_t* timestamp_ns) {
+  *timestamp_ns = 0;
   std::unique_lock lock(control_mutex);
   if (config.trigger == TriggerMode::kSoftware) {
     control.wait(lock, [&] { return stop || pending_triggers > 0; });
-    if (stop) return false;
+    if (stop) return std::nullopt;
     --pending_triggers;
-    return true;
+    return next;
   }
-  if (config.frame_rate_hz > 0.0) {
-    const auto period = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-        std::chrono::duration<double>(1.0 / config.frame_rate_hz));
-    // A wait on the condition, not a sleep, so that Stop() is not held up by a slow rate.
-    control.wait_until(lock, *next_due, [&] { return stop; });
-    const auto now = std::chrono::steady_clock::now();
-    // After a stall (a busy machine) start afresh rather than burst to catch up.
-    *next_due = now > *next_due + period ? now + period : *next_due + period;
+  if (config.frame_rate_hz <= 0.0) return stop ? std::nullopt : std::optional(next);
+  // A paced stream keeps a fixed-rate camera's clock. A slot the renderer missed (a stall of a
+  // busy machine) is skipped, not caught up in a burst: its sequence number stays unused and
+  // counts as an underrun, as a real camera's exposure with no free buffer would.
+  const std::chrono::duration<double> period(1.0 / config.frame_rate_hz);
+  const auto due = [&](std::uint64_t k) {
+    return start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                       period * static_cast<double>(k));
+  };
+  const auto late = std::chrono::steady_clock::now() - due(next);
+  if (late > period) {
+    const auto missed = static_cast<std::uint64_t>(late / period);
+    skipped_slots += missed;
+    next += missed;
   }
-  return !stop;
+  // A wait on the condition, not a sleep, so that Stop() is not held up by a slow rate.
+  control.wait_until(lock, due(next), [&] { return stop; });
+  if (stop) return std::nullopt;
+  *timestamp_ns =
+      std::chrono::duration_cast<std::chrono::nanoseconds>(due(next).time_since_epoch()).count();
+  return next;
 }
 
 void SimBackend::Impl::RenderLoop() {
@@ -175,10 +194,15 @@ void SimBackend::Impl::RenderLoop() {
   const double brightness = exposure_us / kReferenceExposureUs * std::pow(10.0, gain_db / 20.0);
   std::vector<std::uint8_t> grey;  // RGB8: the grey image, replicated afterwards
   if (format == PixelFormat::kRGB8) grey.resize(static_cast<std::size_t>(width) * height);
-  auto next_due = std::chrono::steady_clock::now();
+  // steady_clock is CLOCK_MONOTONIC here, the clock of every frame's timestamp.
+  const auto start = std::chrono::steady_clock::now();
   try {
-    for (std::uint64_t sequence = 0;; ++sequence) {
-      if (!WaitForFrame(&next_due)) return;
+    for (std::uint64_t next = 0;;) {
+      std::int64_t due_ns = 0;
+      const std::optional<std::uint64_t> slot = WaitForFrame(start, next, &due_ns);
+      if (!slot) return;
+      const std::uint64_t sequence = *slot;
+      next = sequence + 1;
       Eigen::Matrix3d R_now;
       Eigen::Vector3d t_now;
       {
@@ -202,7 +226,8 @@ void SimBackend::Impl::RenderLoop() {
       } else {
         renderer->Render(R_now, t_now, frame.data, frame.stride_bytes, sequence, brightness);
       }
-      frame.timestamp_ns = MonotonicNowNs();  // the end of the "exposure": the image is complete
+      // The end of the "exposure": its slot when paced, else when the image is complete.
+      frame.timestamp_ns = due_ns != 0 ? due_ns : MonotonicNowNs();
       frame.sequence = sequence;
       frame.device_id = uri;
       frame.complete = true;
@@ -352,6 +377,7 @@ Status SimBackend::StartDevice() {
     m.stop = false;
     m.pending_triggers = 0;
   }
+  m.skipped_slots = 0;
   {
     std::lock_guard lock(m.pose_mutex);
     m.history.fill(PoseRecord{});
@@ -394,6 +420,7 @@ Status SimBackend::SendTrigger() {
 StreamStats SimBackend::DeviceStats() const {
   StreamStats stats;
   if (impl_->queue) stats.dropped = impl_->queue->dropped();
+  stats.underruns = impl_->skipped_slots;
   return stats;
 }
 

@@ -212,29 +212,34 @@ TEST(SimBackend, FramesCarryTheirMetadataAndSequencesAccountForDrops) {
   EXPECT_GE(stats.dropped, last_seq + 1 - 20) << "last sequence " << last_seq;
 }
 
-TEST(SimBackend, PacedStreamsKeepTheRequestedRate) {
+// A paced stream keeps a fixed-rate camera's clock whatever the machine's load: frame k is
+// stamped start + k / rate and never delivered before that; a slot missed in a stall is a
+// counted gap. No assertion here depends on how fast the machine is.
+TEST(SimBackend, PacedStreamsKeepTheCamerasClock) {
   constexpr double kRateHz = 50.0;
+  constexpr double kPeriodNs = 1e9 / kRateHz;
   constexpr int kFrames = 25;
   auto b = MakeSim("sim://");
   CaptureConfig c;
   c.frame_rate_hz = kRateHz;
   StartStream(*b, c);
-  std::vector<std::int64_t> ts;
+  std::vector<Frame> frames;
   for (int k = 0; k < kFrames; ++k) {
-    const Frame f = NextFrame(*b);
-    EXPECT_EQ(f.sequence, static_cast<std::uint64_t>(k))
-        << "no frame dropped at a rate we keep up with";
-    ts.push_back(f.timestamp_ns);
+    frames.push_back(NextFrame(*b));
+    EXPECT_GE(MonotonicNowNs(), frames.back().timestamp_ns) << "frame delivered before its slot";
   }
-  // The median is the pacing; the mean also feels a stall of the shared machine (after one,
-  // the backend starts afresh rather than bursting to catch up), hence its wider tolerance.
-  std::vector<double> intervals_s;
-  for (int k = 1; k < kFrames; ++k) intervals_s.push_back((ts[k] - ts[k - 1]) * 1e-9);
-  std::sort(intervals_s.begin(), intervals_s.end());
-  EXPECT_NEAR(intervals_s[intervals_s.size() / 2], 1.0 / kRateHz, 0.05 / kRateHz);
-  const double mean_interval_s = (ts.back() - ts.front()) * 1e-9 / (kFrames - 1);
-  EXPECT_NEAR(mean_interval_s, 1.0 / kRateHz, 0.25 / kRateHz);
-  EXPECT_EQ(b->stats().dropped, 0u);
+  for (int k = 1; k < kFrames; ++k) {
+    ASSERT_GT(frames[k].sequence, frames[k - 1].sequence);
+    const double slots = static_cast<double>(frames[k].sequence - frames[k - 1].sequence);
+    // One nanosecond of rounding per slot time.
+    EXPECT_NEAR(static_cast<double>(frames[k].timestamp_ns - frames[k - 1].timestamp_ns),
+                slots * kPeriodNs, 2.0)
+        << "frames " << frames[k - 1].sequence << " and " << frames[k].sequence;
+  }
+  ASSERT_TRUE(b->Stop().ok());
+  // Every sequence number not read was a slot skipped in a stall or a frame the queue dropped.
+  const StreamStats stats = b->stats();
+  EXPECT_GE(stats.underruns + stats.dropped, frames.back().sequence + 1 - kFrames);
 }
 
 TEST(SimBackend, SoftwareTriggerRendersOneFramePerTriggerAndNoneWithout) {
