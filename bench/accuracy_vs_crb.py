@@ -37,7 +37,8 @@ import numpy as np
 
 import omnipolar as op
 from bench_common import bench_motion, pin_to_one_core
-from omnipolar.demo import angle_deg, paper_camera, rotation_error_deg
+from omnipolar.cameras import paper_camera
+from omnipolar.metrics import angle_deg, rotation_error_deg
 
 refine_motion = getattr(op, "refine_motion", None) or op._core.refine_motion
 
@@ -109,16 +110,26 @@ def run(name, cam, trials, loss, loss_scale_px, seed0):
     pred_rot, pred_trans, ms_ransac, ms_refine, ms_select = ([] for _ in range(5))
     for trial in range(trials):
         seed = seed0 + trial
-        s = op.synthetic_scene(cam, cam, R, t, num_points=200, noise_px=NOISE_PX,
-                               outlier_fraction=0.3, seed=seed, image_size=IMAGE_SIZE)
+        s = op.synthetic_scene(
+            cam,
+            cam,
+            R,
+            t,
+            num_points=200,
+            noise_px=NOISE_PX,
+            outlier_fraction=0.3,
+            seed=seed,
+            image_size=IMAGE_SIZE,
+        )
         truth = s["inlier"]
         crb, _ = motion_crb(cam, cam, R, t, s["X1"][truth], NOISE_PX)
         crb_rot.append(np.trace(crb[:3, :3]))
         crb_trans.append(np.trace(crb[3:, 3:]))
 
         start = time.perf_counter()
-        robust = op.estimate_essential_robust(s["u1"], s["u2"], cam, cam, threshold_px=2.0,
-                                              seed=seed)
+        robust = op.estimate_essential_robust(
+            s["u1"], s["u2"], cam, cam, threshold_px=2.0, seed=seed
+        )
         ms_ransac.append(1e3 * (time.perf_counter() - start))
         keep = robust["inliers"]
         recall.append((keep & truth).sum() / truth.sum())
@@ -129,16 +140,33 @@ def run(name, cam, trials, loss, loss_scale_px, seed0):
         rows["linear"].append((R_lin, t_lin))
 
         start = time.perf_counter()
-        r = refine_motion(robust["R"], robust["t"], s["u1"][keep], s["u2"][keep], cam, cam,
-                          loss=loss, loss_scale_px=loss_scale_px)
+        r = refine_motion(
+            robust["R"],
+            robust["t"],
+            s["u1"][keep],
+            s["u2"][keep],
+            cam,
+            cam,
+            loss=loss,
+            loss_scale_px=loss_scale_px,
+        )
         ms_refine.append(1e3 * (time.perf_counter() - start))
         rows["refined"].append((r["R"], r["t"]))
         # All matches, RANSAC's inliers first: re-selection by leave-one-out residual (3 sigma)
         # and cheirality, refitting until the set settles.
         start = time.perf_counter()
-        r2 = refine_motion(robust["R"], robust["t"], s["u1"], s["u2"], cam, cam, loss=loss,
-                           loss_scale_px=loss_scale_px, inlier_threshold_sigma=3.0,
-                           inliers=keep)
+        r2 = refine_motion(
+            robust["R"],
+            robust["t"],
+            s["u1"],
+            s["u2"],
+            cam,
+            cam,
+            loss=loss,
+            loss_scale_px=loss_scale_px,
+            inlier_threshold_sigma=3.0,
+            inliers=keep,
+        )
         ms_select.append(1e3 * (time.perf_counter() - start))
         rows["reselected"].append((r2["R"], r2["t"]))
         final = r2["inliers"]
@@ -153,38 +181,55 @@ def run(name, cam, trials, loss, loss_scale_px, seed0):
     def ratios(estimates):
         rot = [math.radians(rotation_error_deg(Re, R)) ** 2 for Re, _ in estimates]
         trans = [math.radians(angle_deg(te, direction)) ** 2 for _, te in estimates]
-        return (math.sqrt(np.mean(rot) / np.mean(crb_rot)),
-                math.sqrt(np.mean(trans) / np.mean(crb_trans)),
-                math.degrees(math.sqrt(np.mean(rot))), math.degrees(math.sqrt(np.mean(trans))))
+        return (
+            math.sqrt(np.mean(rot) / np.mean(crb_rot)),
+            math.sqrt(np.mean(trans) / np.mean(crb_trans)),
+            math.degrees(math.sqrt(np.mean(rot))),
+            math.degrees(math.sqrt(np.mean(trans))),
+        )
 
-    print(f"\n{name}: {trials} scenes, 200 matches, 30 % outliers, {NOISE_PX} px; "
-          f"refine loss={loss} (scale {loss_scale_px} px)")
+    print(
+        f"\n{name}: {trials} scenes, 200 matches, 30 % outliers, {NOISE_PX} px; "
+        f"refine loss={loss} (scale {loss_scale_px} px)"
+    )
+
     def rms_deg(squares):
         return math.degrees(math.sqrt(np.mean(squares)))
 
-    print(f"  CRB (structure marginalised): RMS rotation {rms_deg(crb_rot):.4f} deg, translation "
-          f"direction {rms_deg(crb_trans):.4f} deg; refine_motion's own prediction "
-          f"{rms_deg(pred_rot):.4f} / {rms_deg(pred_trans):.4f} deg")
-    print(f"  {'estimate':<37} {'rot / CRB':>9} {'t dir / CRB':>11} {'RMS rot deg':>11} "
-          f"{'RMS t deg':>9}")
-    labels = {"linear": "before: linear TLSQ on inliers",
-              "ransac": "before: RANSAC (pixel-weighted TLSQ)",
-              "refined": "after: refine on RANSAC inliers",
-              "reselected": "after: refine + inlier selection",
-              "oracle": "refine on the true inliers"}
+    print(
+        f"  CRB (structure marginalised): RMS rotation {rms_deg(crb_rot):.4f} deg, translation "
+        f"direction {rms_deg(crb_trans):.4f} deg; refine_motion's own prediction "
+        f"{rms_deg(pred_rot):.4f} / {rms_deg(pred_trans):.4f} deg"
+    )
+    print(
+        f"  {'estimate':<37} {'rot / CRB':>9} {'t dir / CRB':>11} {'RMS rot deg':>11} "
+        f"{'RMS t deg':>9}"
+    )
+    labels = {
+        "linear": "before: linear TLSQ on inliers",
+        "ransac": "before: RANSAC (pixel-weighted TLSQ)",
+        "refined": "after: refine on RANSAC inliers",
+        "reselected": "after: refine + inlier selection",
+        "oracle": "refine on the true inliers",
+    }
     for key, label in labels.items():
         a, b, c, d = ratios(rows[key])
         print(f"  {label:<37} {a:>9.3f} {b:>11.3f} {c:>11.4f} {d:>9.4f}")
-    print(f"  inliers: RANSAC recall {np.mean(recall):.4f} (min {np.min(recall):.3f}), "
-          f"precision {np.mean(precision):.4f}; after selection recall {np.mean(recall_final):.4f} "
-          f"(min {np.min(recall_final):.3f}), precision {np.mean(precision_final):.4f}")
-    print(f"  median time: RANSAC {np.median(ms_ransac):.2f} ms, refine {np.median(ms_refine):.2f} "
-          f"ms, refine with selection {np.median(ms_select):.2f} ms")
+    print(
+        f"  inliers: RANSAC recall {np.mean(recall):.4f} (min {np.min(recall):.3f}), "
+        f"precision {np.mean(precision):.4f}; after selection recall {np.mean(recall_final):.4f} "
+        f"(min {np.min(recall_final):.3f}), precision {np.mean(precision_final):.4f}"
+    )
+    print(
+        f"  median time: RANSAC {np.median(ms_ransac):.2f} ms, refine {np.median(ms_refine):.2f} "
+        f"ms, refine with selection {np.median(ms_select):.2f} ms"
+    )
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--trials", type=int, default=200)
     parser.add_argument("--loss", default="none", choices=["none", "huber", "cauchy"])
     parser.add_argument("--loss-scale-px", type=float, default=1.0)

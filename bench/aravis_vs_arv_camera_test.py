@@ -51,9 +51,11 @@ def find_probe(explicit: str | None, build: str | None) -> Path:
     for c in candidates:
         if c.is_file() and os.access(c, os.X_OK):
             return c
-    raise SystemExit("aravis_stream_probe not found (looked in: "
-                     + ", ".join(str(c) for c in candidates)
-                     + "); build it: ninja -C <build> aravis_stream_probe, or pass --probe")
+    raise SystemExit(
+        "aravis_stream_probe not found (looked in: "
+        + ", ".join(str(c) for c in candidates)
+        + "); build it: ninja -C <build> aravis_stream_probe, or pass --probe"
+    )
 
 
 class Namespace:
@@ -78,10 +80,14 @@ class Namespace:
         return ["ip", "netns", "exec", self.name, *argv]
 
     def gvcp_bound(self) -> bool:
-        udp = subprocess.run(self.cmd("cat", "/proc/net/udp"), capture_output=True,
-                             text=True).stdout
-        return any(line.split()[1].endswith(GVCP_PORT_HEX)
-                   for line in udp.splitlines()[1:] if len(line.split()) > 1)
+        udp = subprocess.run(
+            self.cmd("cat", "/proc/net/udp"), capture_output=True, text=True
+        ).stdout
+        return any(
+            line.split()[1].endswith(GVCP_PORT_HEX)
+            for line in udp.splitlines()[1:]
+            if len(line.split()) > 1
+        )
 
 
 class FakeCamera:
@@ -90,8 +96,11 @@ class FakeCamera:
         self.proc: subprocess.Popen | None = None
 
     def __enter__(self) -> "FakeCamera":
-        self.proc = subprocess.Popen(self.ns.cmd("arv-fake-gv-camera-0.8", "-i", "127.0.0.1"),
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        self.proc = subprocess.Popen(
+            self.ns.cmd("arv-fake-gv-camera-0.8", "-i", "127.0.0.1"),
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         deadline = time.monotonic() + 5
         while not self.ns.gvcp_bound():
             if self.proc.poll() is not None or time.monotonic() > deadline:
@@ -117,10 +126,29 @@ def children_cpu_s() -> float:
 
 def run_ours(ns: Namespace, probe: Path, seconds: float, fps: float) -> dict:
     cpu = children_cpu_s()
-    out = subprocess.run(ns.cmd(*NOBODY, str(probe), "--uri", "aravis://127.0.0.1", "--seconds",
-                                str(seconds), "--fps", str(fps), "--width", str(SIZE), "--height",
-                                str(SIZE), "--format", "Mono8", "--warmup", "1"),
-                         capture_output=True, text=True, timeout=seconds + 30)
+    out = subprocess.run(
+        ns.cmd(
+            *NOBODY,
+            str(probe),
+            "--uri",
+            "aravis://127.0.0.1",
+            "--seconds",
+            str(seconds),
+            "--fps",
+            str(fps),
+            "--width",
+            str(SIZE),
+            "--height",
+            str(SIZE),
+            "--format",
+            "Mono8",
+            "--warmup",
+            "1",
+        ),
+        capture_output=True,
+        text=True,
+        timeout=seconds + 30,
+    )
     try:
         result = json.loads(out.stdout.strip().splitlines()[-1])
     except (IndexError, json.JSONDecodeError):
@@ -147,10 +175,28 @@ def run_peer(ns: Namespace, seconds: float, fps: float) -> dict:
     duration = int(round(seconds)) + 1
     frequency = fps if fps > 0 else 1000.0
     cpu = children_cpu_s()
-    out = subprocess.run(ns.cmd(*NOBODY, "stdbuf", "-oL", "arv-camera-test-0.8", "-n", "127.0.0.1",
-                                "-w", str(SIZE), "-h", str(SIZE), "-a", "-f", str(frequency),
-                                "--duration", str(duration)),
-                         capture_output=True, text=True, timeout=duration + 30)
+    out = subprocess.run(
+        ns.cmd(
+            *NOBODY,
+            "stdbuf",
+            "-oL",
+            "arv-camera-test-0.8",
+            "-n",
+            "127.0.0.1",
+            "-w",
+            str(SIZE),
+            "-h",
+            str(SIZE),
+            "-a",
+            "-f",
+            str(frequency),
+            "--duration",
+            str(duration),
+        ),
+        capture_output=True,
+        text=True,
+        timeout=duration + 30,
+    )
     lines = out.stdout.splitlines()
     rates = [int(m.group(1)) for m in map(PER_SECOND.match, lines) if m]
     stats = {m.group(1): int(m.group(2)) for m in map(STAT.match, lines) if m}
@@ -169,11 +215,13 @@ def run_peer(ns: Namespace, seconds: float, fps: float) -> dict:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--seconds", type=float, default=5.0, help="measured seconds per run")
-    parser.add_argument("--fps", type=float, default=60.0,
-                        help="the fixed rate of the loss comparison (Hz)")
+    parser.add_argument(
+        "--fps", type=float, default=60.0, help="the fixed rate of the loss comparison (Hz)"
+    )
     parser.add_argument("--repeats", type=int, default=3, help="alternating runs of each client")
     parser.add_argument("--probe", help="path of aravis_stream_probe")
     parser.add_argument("--build", help="the CMake build directory holding the probe")
@@ -189,36 +237,49 @@ def main() -> None:
     with Namespace() as ns, FakeCamera(ns):
         for repeat in range(args.repeats):
             for mode, fps in [("free-run", 0.0), (f"{args.fps:g} fps", args.fps)]:
-                for name, run in [("ours", lambda: run_ours(ns, probe, args.seconds, fps)),
-                                  ("peer", lambda: run_peer(ns, args.seconds, fps))]:
+                for name, run in [
+                    ("ours", lambda: run_ours(ns, probe, args.seconds, fps)),
+                    ("peer", lambda: run_peer(ns, args.seconds, fps)),
+                ]:
                     r = run()
                     results.setdefault((mode, name), []).append(r)
-                    print(f"  run {repeat + 1} {mode:>9} {name}: {r['fps']:7.1f} frames/s, "
-                          f"{r['lost']} lost ({r['failures']} failures, "
-                          f"{r['missing_packets']} missing packets), "
-                          f"{r['cpu_ms_per_frame']:.2f} CPU ms/frame", file=sys.stderr)
+                    print(
+                        f"  run {repeat + 1} {mode:>9} {name}: {r['fps']:7.1f} frames/s, "
+                        f"{r['lost']} lost ({r['failures']} failures, "
+                        f"{r['missing_packets']} missing packets), "
+                        f"{r['cpu_ms_per_frame']:.2f} CPU ms/frame",
+                        file=sys.stderr,
+                    )
 
     def median(mode: str, name: str, key: str) -> float:
         return statistics.median(r[key] for r in results[(mode, name)])
 
-    print(f"aravis:// (AravisBackend) vs arv-camera-test-0.8 -a, arv-fake-gv-camera-0.8 "
-          f"{SIZE}x{SIZE} Mono8 on lo in a namespace, both unprivileged (standard socket), "
-          f"{args.seconds:g} s per run, median of {args.repeats}")
-    print(f"{'':>10} {'ours f/s':>9} {'peer f/s':>9} {'ratio':>6} {'ours lost':>10} "
-          f"{'peer lost':>10} {'ours copies':>12} {'peer copies':>12} {'ours cpu ms':>12} "
-          f"{'peer cpu ms':>12}")
+    print(
+        f"aravis:// (AravisBackend) vs arv-camera-test-0.8 -a, arv-fake-gv-camera-0.8 "
+        f"{SIZE}x{SIZE} Mono8 on lo in a namespace, both unprivileged (standard socket), "
+        f"{args.seconds:g} s per run, median of {args.repeats}"
+    )
+    print(
+        f"{'':>10} {'ours f/s':>9} {'peer f/s':>9} {'ratio':>6} {'ours lost':>10} "
+        f"{'peer lost':>10} {'ours copies':>12} {'peer copies':>12} {'ours cpu ms':>12} "
+        f"{'peer cpu ms':>12}"
+    )
     for mode in ["free-run", f"{args.fps:g} fps"]:
         ours, peer = median(mode, "ours", "fps"), median(mode, "peer", "fps")
-        print(f"{mode:>10} {ours:>9.1f} {peer:>9.1f} {ours / peer:>6.3f} "
-              f"{median(mode, 'ours', 'lost'):>10.0f} {median(mode, 'peer', 'lost'):>10.0f} "
-              f"{median(mode, 'ours', 'copies'):>12.0f} {median(mode, 'peer', 'copies'):>12.0f} "
-              f"{median(mode, 'ours', 'cpu_ms_per_frame'):>12.2f} "
-              f"{median(mode, 'peer', 'cpu_ms_per_frame'):>12.2f}")
-    print("ratio = ours / peer sustained frames/s (target >= 0.95); lost = failed + never-received "
-          "frames over the whole run, first frame included (target 0 at a rate both sustain); "
-          "copies = pixel copies per frame between the socket and the frame buffer: Aravis' one "
-          "packet -> ArvBuffer copy, which AravisBackend hands over without another (target <= 1); "
-          "cpu ms = the client's user + system CPU time per received frame")
+        print(
+            f"{mode:>10} {ours:>9.1f} {peer:>9.1f} {ours / peer:>6.3f} "
+            f"{median(mode, 'ours', 'lost'):>10.0f} {median(mode, 'peer', 'lost'):>10.0f} "
+            f"{median(mode, 'ours', 'copies'):>12.0f} {median(mode, 'peer', 'copies'):>12.0f} "
+            f"{median(mode, 'ours', 'cpu_ms_per_frame'):>12.2f} "
+            f"{median(mode, 'peer', 'cpu_ms_per_frame'):>12.2f}"
+        )
+    print(
+        "ratio = ours / peer sustained frames/s (target >= 0.95); lost = failed + never-received "
+        "frames over the whole run, first frame included (target 0 at a rate both sustain); "
+        "copies = pixel copies per frame between the socket and the frame buffer: Aravis' one "
+        "packet -> ArvBuffer copy, which AravisBackend hands over without another (target <= 1); "
+        "cpu ms = the client's user + system CPU time per received frame"
+    )
 
 
 if __name__ == "__main__":

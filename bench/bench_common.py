@@ -41,6 +41,7 @@ def time_per_call_s(fn: Callable[[], object], min_time_s: float = 0.2, repeats: 
 def bench_motion() -> tuple[np.ndarray, np.ndarray]:
     """The benchmarks' two-view motion, X2 = R (X1 - t): 20 deg about z, a 300 mm baseline."""
     angle = math.radians(20.0)
-    R = np.array([[math.cos(angle), math.sin(angle), 0], [-math.sin(angle), math.cos(angle), 0],
-                  [0, 0, 1.0]])
+    R = np.array(
+        [[math.cos(angle), math.sin(angle), 0], [-math.sin(angle), math.cos(angle), 0], [0, 0, 1.0]]
+    )
     return R, np.array([300.0, 50.0, 20.0])

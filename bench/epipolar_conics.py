@@ -15,7 +15,7 @@ import numpy as np
 
 import omnipolar as op
 from bench_common import pin_to_one_core
-from omnipolar.demo import paper_camera
+from omnipolar.cameras import paper_camera
 
 
 def numpy_conics(E: np.ndarray, u1: np.ndarray, cam: op.HyperbolicCamera) -> np.ndarray:
@@ -54,8 +54,9 @@ def best_time_s(fn, repeats: int) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--points", type=int, default=1_000_000)
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
@@ -81,8 +82,10 @@ def main() -> None:
     ours_rate = args.points / ours_s
     peer_rate = peer_points / peer_s
     print(f"epipolar_conic, hyperbolic -> hyperbolic, one core, {args.points} pixels a batch")
-    print(f"  omnipolar   {ours_rate / 1e6:8.1f} M conics/s  ({ours_s * 1e9 / args.points:.1f} ns "
-          "a conic)")
+    print(
+        f"  omnipolar   {ours_rate / 1e6:8.1f} M conics/s  ({ours_s * 1e9 / args.points:.1f} ns "
+        "a conic)"
+    )
     print(f"  numpy peer  {peer_rate / 1e6:8.1f} M conics/s  (same derivation, vectorised)")
     print(f"  ratio {ours_rate / peer_rate:.1f}x; largest entry difference {disagreement:.1e}")
     print(f"  target >= 20 M conics/s: {'met' if ours_rate >= 20e6 else 'NOT met'}")

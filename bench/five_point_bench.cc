@@ -2,7 +2,8 @@
 // SolveFivePoint (5 pairs, up to 10 E) beside the linear 8-point TryEstimateEssential (8 pairs).
 // Also how often the true E is among the 5-point solutions, and how many it returns.
 //
-//   cmake --build build/<dir> --target five_point_bench && taskset -c 0 build/<dir>/geometry/five_point_bench
+//   cmake --build build/<dir> --target five_point_bench && taskset -c 0
+//   build/<dir>/geometry/five_point_bench
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <chrono>
@@ -32,7 +33,8 @@ Problem RandomProblem(std::mt19937_64& rng) {
   std::uniform_real_distribution<double> depth(1.0, 10.0), angle(0.0, M_PI);
   const Eigen::Matrix3d R = Eigen::AngleAxisd(angle(rng), RandomUnit(rng)).toRotationMatrix();
   const Eigen::Vector3d t = RandomUnit(rng);
-  Problem p{RowMatrixX3d(8, 3), RowMatrixX3d(8, 3), omnipolar::EssentialFromMotion(R, t).normalized()};
+  Problem p{RowMatrixX3d(8, 3), RowMatrixX3d(8, 3),
+            omnipolar::EssentialFromMotion(R, t).normalized()};
   for (int i = 0; i < 8; ++i) {
     const Eigen::Vector3d X1 = depth(rng) * RandomUnit(rng);
     p.x1.row(i) = X1.normalized().transpose();
@@ -48,7 +50,8 @@ double MicrosecondsPerCall(const std::vector<Problem>& problems, Solve solve) {
   for (int repeat = 0; repeat < 5; ++repeat) {
     const auto start = std::chrono::steady_clock::now();
     for (const Problem& p : problems) sink += solve(p);
-    const std::chrono::duration<double, std::micro> elapsed = std::chrono::steady_clock::now() - start;
+    const std::chrono::duration<double, std::micro> elapsed =
+        std::chrono::steady_clock::now() - start;
     best = std::min(best, elapsed.count() / problems.size());
   }
   if (sink == 42.0) std::puts("");  // keeps the calls from being optimised away
@@ -64,8 +67,8 @@ int main() {
 
   int found = 0, solutions = 0;
   for (const Problem& p : problems) {
-    const omnipolar::FivePointSolutions s =
-        omnipolar::SolveFivePoint(FivePointRows(p.x1.topRows<5>()), FivePointRows(p.x2.topRows<5>()));
+    const omnipolar::FivePointSolutions s = omnipolar::SolveFivePoint(
+        FivePointRows(p.x1.topRows<5>()), FivePointRows(p.x2.topRows<5>()));
     solutions += s.count;
     for (int k = 0; k < s.count; ++k) {
       if (std::min((s.E[k] - p.E).norm(), (s.E[k] + p.E).norm()) < 1e-8) {
@@ -75,7 +78,8 @@ int main() {
     }
   }
   const double five_us = MicrosecondsPerCall(problems, [](const Problem& p) {
-    return omnipolar::SolveFivePoint(FivePointRows(p.x1.topRows<5>()), FivePointRows(p.x2.topRows<5>()))
+    return omnipolar::SolveFivePoint(FivePointRows(p.x1.topRows<5>()),
+                                     FivePointRows(p.x2.topRows<5>()))
         .count;
   });
   const double eight_us = MicrosecondsPerCall(problems, [](const Problem& p) {

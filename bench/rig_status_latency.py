@@ -74,11 +74,17 @@ def summary(samples_s: list[float]) -> tuple[float, float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--count", type=int, default=1000,
-                        help="status queries to time, and as many peer echoes (default 1000)")
-    parser.add_argument("--warmup", type=int, default=50,
-                        help="untimed queries before measuring (default 50)")
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--count",
+        type=int,
+        default=1000,
+        help="status queries to time, and as many peer echoes (default 1000)",
+    )
+    parser.add_argument(
+        "--warmup", type=int, default=50, help="untimed queries before measuring (default 50)"
+    )
     args = parser.parse_args()
     if args.count < 1:
         parser.error("--count must be >= 1")
@@ -105,14 +111,22 @@ def main() -> None:
 
     our_median, our_p99 = summary(ours)
     peer_median, peer_p99 = summary(theirs)
-    print(f"GRBL status query round trip over a pty, {args.count} queries, "
-          f"{os.cpu_count()} CPUs, pyserial {serial.VERSION}")
-    print(f"  omnipolar GrblRig.status() vs emulator  median {our_median:7.3f} ms   "
-          f"p99 {our_p99:7.3f} ms")
-    print(f"  peer: 1-byte pty echo thread (pyserial)  median {peer_median:7.3f} ms   "
-          f"p99 {peer_p99:7.3f} ms")
-    print(f"  driver + emulator overhead: {our_median - peer_median:.3f} ms at the median "
-          f"({our_median / peer_median:.1f}x the raw round trip)")
+    print(
+        f"GRBL status query round trip over a pty, {args.count} queries, "
+        f"{os.cpu_count()} CPUs, pyserial {serial.VERSION}"
+    )
+    print(
+        f"  omnipolar GrblRig.status() vs emulator  median {our_median:7.3f} ms   "
+        f"p99 {our_p99:7.3f} ms"
+    )
+    print(
+        f"  peer: 1-byte pty echo thread (pyserial)  median {peer_median:7.3f} ms   "
+        f"p99 {peer_p99:7.3f} ms"
+    )
+    print(
+        f"  driver + emulator overhead: {our_median - peer_median:.3f} ms at the median "
+        f"({our_median / peer_median:.1f}x the raw round trip)"
+    )
 
 
 if __name__ == "__main__":

@@ -29,9 +29,17 @@ def make_images(count: int, seed: int = 7):
         center = np.array([511.5, 511.5]) + rng.uniform(-20.0, 20.0, 2)
         radius = rng.uniform(380.0, 450.0)
         image = calib.render_rim_image(
-            1024, 1024, center, radius, blur_px=rng.uniform(1.0, 2.5),
-            noise_grey=rng.uniform(2.0, 5.0), inside_grey=rng.uniform(150, 210),
-            outside_grey=rng.uniform(20, 60), vignetting=rng.uniform(0.1, 0.4), seed=i + 1)
+            1024,
+            1024,
+            center,
+            radius,
+            blur_px=rng.uniform(1.0, 2.5),
+            noise_grey=rng.uniform(2.0, 5.0),
+            inside_grey=rng.uniform(150, 210),
+            outside_grey=rng.uniform(20, 60),
+            vignetting=rng.uniform(0.1, 0.4),
+            seed=i + 1,
+        )
         yield image, center, radius
 
 
@@ -42,16 +50,31 @@ def ours(image):
 def hough(image, radii=(350, 480)):
     # Blur first, as OpenCV's documentation advises; the radius range brackets the truth.
     blurred = cv2.GaussianBlur(image, (5, 5), 1.5)
-    circles = cv2.HoughCircles(blurred, cv2.HOUGH_GRADIENT, dp=1, minDist=1000, param1=100,
-                               param2=30, minRadius=radii[0], maxRadius=radii[1])
+    circles = cv2.HoughCircles(
+        blurred,
+        cv2.HOUGH_GRADIENT,
+        dp=1,
+        minDist=1000,
+        param1=100,
+        param2=30,
+        minRadius=radii[0],
+        maxRadius=radii[1],
+    )
     return None if circles is None else circles[0, 0, :2].astype(np.float64)
 
 
 def hough_alt(image, radii=(350, 480)):
     blurred = cv2.GaussianBlur(image, (5, 5), 1.5)
-    circles = cv2.HoughCircles(blurred, cv2.HOUGH_GRADIENT_ALT, dp=1.5, minDist=1000,
-                               param1=100, param2=0.8, minRadius=radii[0],
-                               maxRadius=radii[1])
+    circles = cv2.HoughCircles(
+        blurred,
+        cv2.HOUGH_GRADIENT_ALT,
+        dp=1.5,
+        minDist=1000,
+        param1=100,
+        param2=0.8,
+        minRadius=radii[0],
+        maxRadius=radii[1],
+    )
     return None if circles is None else circles[0, 0, :2].astype(np.float64)
 
 
@@ -95,8 +118,9 @@ def main() -> None:
     pin_to_one_core()
     images = list(make_images(args.images))
     print(f"{len(images)} synthetic 1024x1024 rim images, blur 1-2.5 px, noise 2-5 grey levels")
-    print(f"{'method':36s} {'median err px':>13s} {'max err px':>10s} {'failed':>6s} "
-          f"{'ms/frame':>9s}")
+    print(
+        f"{'method':36s} {'median err px':>13s} {'max err px':>10s} {'failed':>6s} {'ms/frame':>9s}"
+    )
     results = {}
     for name, method in METHODS.items():
         errors, failed = [], 0
@@ -106,22 +130,29 @@ def main() -> None:
                 failed += 1
                 continue
             errors.append(float(np.hypot(*(found - center))))
-        times = [time_per_call_s(lambda im=im: method(im), min_time_s=0.1, repeats=3)
-                 for im, _, _ in images[:5]]
+        times = [
+            time_per_call_s(lambda im=im: method(im), min_time_s=0.1, repeats=3)
+            for im, _, _ in images[:5]
+        ]
         ms = 1e3 * float(np.median(times))
         med = float(np.median(errors)) if errors else float("nan")
         results[name] = med
-        print(f"{name:36s} {med:13.4f} {max(errors, default=float('nan')):10.4f} {failed:6d} "
-              f"{ms:9.2f}")
+        print(
+            f"{name:36s} {med:13.4f} {max(errors, default=float('nan')):10.4f} {failed:6d} "
+            f"{ms:9.2f}"
+        )
     ratio = results["cv2.HoughCircles (GRADIENT)"] / results["omnipolar fit_rim"]
     print(f"HoughCircles (GRADIENT) median error / ours: {ratio:.0f}x")
     image = images[0][0]
     previous = calib.fit_rim(image)
     tracked = time_per_call_s(
-        lambda: calib.fit_rim(image, center=previous.center, radius=previous.radius), 0.2, 3)
+        lambda: calib.fit_rim(image, center=previous.center, radius=previous.radius), 0.2, 3
+    )
     ellipse = time_per_call_s(lambda: calib.fit_rim(image, ellipse=True), 0.2, 3)
-    print(f"fit_rim with the previous frame's circle as guess: {1e3 * tracked:.2f} ms; "
-          f"with ellipse=True: {1e3 * ellipse:.2f} ms")
+    print(
+        f"fit_rim with the previous frame's circle as guess: {1e3 * tracked:.2f} ms; "
+        f"with ellipse=True: {1e3 * ellipse:.2f} ms"
+    )
     real_images()
 
 
@@ -134,10 +165,13 @@ def real_images() -> None:
     print("\nreal images, centre distance (px) from the hand-measured circle (its sigma):")
     print(f"{'method':36s} " + " ".join(f"{name:>14s}" for name in sorted(HAND)))
     truths = {name: circle_fit(points) for name, (_, points) in HAND.items()}
-    images = {name: cv2.imread(str(DATA / path), cv2.IMREAD_GRAYSCALE)
-              for name, (path, _) in HAND.items()}
-    print(f"{'(hand circle sigma)':36s} " + " ".join(
-        f"{np.hypot(*truths[n][2]):14.2f}" for n in sorted(HAND)))
+    images = {
+        name: cv2.imread(str(DATA / path), cv2.IMREAD_GRAYSCALE) for name, (path, _) in HAND.items()
+    }
+    print(
+        f"{'(hand circle sigma)':36s} "
+        + " ".join(f"{np.hypot(*truths[n][2]):14.2f}" for n in sorted(HAND))
+    )
     for label, method in METHODS.items():
         cells = []
         for name in sorted(HAND):
@@ -148,8 +182,9 @@ def real_images() -> None:
                 found = method(images[name], **kwargs)
             except (ValueError, cv2.error):
                 found = None
-            cells.append("failed" if found is None
-                         else f"{np.hypot(*(found - truths[name][0])):.2f}")
+            cells.append(
+                "failed" if found is None else f"{np.hypot(*(found - truths[name][0])):.2f}"
+            )
         print(f"{label:36s} " + " ".join(f"{c:>14s}" for c in cells))
 
 

@@ -17,7 +17,8 @@ import numpy as np
 
 import omnipolar as op
 from bench_common import bench_motion, pin_to_one_core
-from omnipolar.demo import angle_deg, paper_camera, rotation_error_deg
+from omnipolar.cameras import paper_camera
+from omnipolar.metrics import angle_deg, rotation_error_deg
 
 VIRTUAL_F = 1000.0
 CONE_DEG = 75.0
@@ -31,8 +32,9 @@ def pinhole_points(d):
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--trials", type=int, default=20)
     parser.add_argument("--matches", type=int, default=2000)
     args = parser.parse_args()
@@ -43,44 +45,79 @@ def main() -> None:
     pin_to_one_core()
     cam = paper_camera()
     R, t = bench_motion()
-    pinhole = {"model": "PINHOLE", "width": 4000, "height": 4000,
-               "params": [VIRTUAL_F, VIRTUAL_F, 0.0, 0.0]}
+    pinhole = {
+        "model": "PINHOLE",
+        "width": 4000,
+        "height": 4000,
+        "params": [VIRTUAL_F, VIRTUAL_F, 0.0, 0.0],
+    }
     rows = {"omnipolar": [], "poselib": []}
     for trial in range(args.trials):
-        s = op.synthetic_scene(cam, cam, R, t, num_points=args.matches, noise_px=0.5,
-                               outlier_fraction=0.5, seed=trial, image_size=(1024, 1024))
+        s = op.synthetic_scene(
+            cam,
+            cam,
+            R,
+            t,
+            num_points=args.matches,
+            noise_px=0.5,
+            outlier_fraction=0.5,
+            seed=trial,
+            image_size=(1024, 1024),
+        )
         truth = s["inlier"]
         start = time.perf_counter()
-        ours = op.estimate_essential_robust(s["u1"], s["u2"], cam, cam, threshold_px=2.0,
-                                            seed=trial)
+        ours = op.estimate_essential_robust(
+            s["u1"], s["u2"], cam, cam, threshold_px=2.0, seed=trial
+        )
         ours_s = time.perf_counter() - start
-        rows["omnipolar"].append((ours_s, (ours["inliers"] & truth).sum() / truth.sum(),
-                                  rotation_error_deg(ours["R"], R), angle_deg(ours["t"], t)))
+        rows["omnipolar"].append(
+            (
+                ours_s,
+                (ours["inliers"] & truth).sum() / truth.sum(),
+                rotation_error_deg(ours["R"], R),
+                angle_deg(ours["t"], t),
+            )
+        )
 
         k1, p1 = pinhole_points(cam.bearing(s["u1"]))
         k2, p2 = pinhole_points(cam.bearing(s["u2"]))
         keep = k1 & k2
         start = time.perf_counter()
-        pose, info = poselib.estimate_relative_pose(p1[keep], p2[keep], pinhole, pinhole,
-                                                    {"max_epipolar_error": 1.0}, {})
+        pose, info = poselib.estimate_relative_pose(
+            p1[keep], p2[keep], pinhole, pinhole, {"max_epipolar_error": 1.0}, {}
+        )
         peer_s = time.perf_counter() - start
         # PoseLib: x2 = R x1 + t in the flipped frames; ours: X2 = R (X1 - t).
         R_peer = FLIP @ pose.R @ FLIP
         t_peer = -R_peer.T @ (FLIP @ pose.t)
         found = np.zeros(len(truth), bool)
         found[np.flatnonzero(keep)[np.asarray(info["inliers"], bool)]] = True
-        rows["poselib"].append((peer_s, (found & truth).sum() / truth.sum(),
-                                rotation_error_deg(R_peer, R), angle_deg(t_peer, t)))
-    print(f"robust E, {args.matches} matches, 50 % outliers, 0.5 px, paper hyperbolic camera, "
-          f"{args.trials} scenes, one core")
-    print(f"{'':>10} {'median ms':>10} {'inlier recall':>14} {'rot err deg':>12} "
-          f"{'t dir err deg':>14}")
+        rows["poselib"].append(
+            (
+                peer_s,
+                (found & truth).sum() / truth.sum(),
+                rotation_error_deg(R_peer, R),
+                angle_deg(t_peer, t),
+            )
+        )
+    print(
+        f"robust E, {args.matches} matches, 50 % outliers, 0.5 px, paper hyperbolic camera, "
+        f"{args.trials} scenes, one core"
+    )
+    print(
+        f"{'':>10} {'median ms':>10} {'inlier recall':>14} {'rot err deg':>12} "
+        f"{'t dir err deg':>14}"
+    )
     for name, r in rows.items():
         a = np.array(r)
-        print(f"{name:>10} {np.median(a[:, 0]) * 1e3:>10.2f} {np.median(a[:, 1]):>14.3f} "
-              f"{np.median(a[:, 2]):>12.3f} {np.median(a[:, 3]):>14.3f}")
-    print(f"recall is over all true inliers; PoseLib sees only the rays within {CONE_DEG:.0f} deg "
-          "of the axis (a pinhole cannot take the rest). Target for omnipolar: <= 5 ms.")
+        print(
+            f"{name:>10} {np.median(a[:, 0]) * 1e3:>10.2f} {np.median(a[:, 1]):>14.3f} "
+            f"{np.median(a[:, 2]):>12.3f} {np.median(a[:, 3]):>14.3f}"
+        )
+    print(
+        f"recall is over all true inliers; PoseLib sees only the rays within {CONE_DEG:.0f} deg "
+        "of the axis (a pinhole cannot take the rest). Target for omnipolar: <= 5 ms."
+    )
 
 
 if __name__ == "__main__":

@@ -57,8 +57,9 @@ FIRST_ERRORS: dict[str, str] = {}  # server -> its first failed answer, to say w
 
 
 def start(command: list[str], env: dict) -> tuple[subprocess.Popen, str]:
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                               text=True, env=env)
+    process = subprocess.Popen(
+        command, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env
+    )
     url = process.stdout.readline().strip().rstrip("/")
     if not url.startswith("http://127.0.0.1:"):
         process.kill()
@@ -112,8 +113,9 @@ async def hammer(base: str, paths: list[str], clients: int, seconds: float) -> d
 
     async def client(index: int) -> None:
         nonlocal errors
-        async with httpx.AsyncClient(base_url=base, timeout=30.0,
-                                     limits=httpx.Limits(max_connections=1)) as c:
+        async with httpx.AsyncClient(
+            base_url=base, timeout=30.0, limits=httpx.Limits(max_connections=1)
+        ) as c:
             k = index
             while time.perf_counter() < deadline:
                 start = time.perf_counter()
@@ -135,10 +137,14 @@ async def hammer(base: str, paths: list[str], clients: int, seconds: float) -> d
 def summarise(parts: list) -> dict:
     ms = np.concatenate([np.array(latencies) for latencies, _, _, _ in parts]) * 1e3
     elapsed = sum(seconds for _, _, seconds, _ in parts)
-    return {"requests": len(ms), "rps": len(ms) / elapsed,
-            "p50_ms": float(np.percentile(ms, 50)), "p99_ms": float(np.percentile(ms, 99)),
-            "errors": sum(errors for _, errors, _, _ in parts),
-            "stream_fps": float(np.mean([fps for _, _, _, fps in parts]))}
+    return {
+        "requests": len(ms),
+        "rps": len(ms) / elapsed,
+        "p50_ms": float(np.percentile(ms, 50)),
+        "p99_ms": float(np.percentile(ms, 99)),
+        "errors": sum(errors for _, errors, _, _ in parts),
+        "stream_fps": float(np.mean([fps for _, _, _, fps in parts])),
+    }
 
 
 def main() -> None:
@@ -150,28 +156,44 @@ def main() -> None:
 
     here = os.path.dirname(os.path.abspath(__file__))
     env = dict(os.environ)
-    package_root = os.path.dirname(os.path.dirname(os.path.abspath(
-        __import__("omnipolar").__file__)))
+    package_root = os.path.dirname(
+        os.path.dirname(os.path.abspath(__import__("omnipolar").__file__))
+    )
     env["PYTHONPATH"] = os.pathsep.join([package_root, env.get("PYTHONPATH", "")])
     processes = []
     with tempfile.TemporaryDirectory() as data:
         try:
-            ours, ours_url = start([sys.executable, "-m", "omnipolar.service", "--port", "0",
-                                    "--data", data, "--log-level", "warning"], env)
+            ours, ours_url = start(
+                [
+                    sys.executable,
+                    "-m",
+                    "omnipolar.service",
+                    "--port",
+                    "0",
+                    "--data",
+                    data,
+                    "--log-level",
+                    "warning",
+                ],
+                env,
+            )
             processes.append(ours)
             pair_id, inliers = prepare_pair(ours_url)
             paths = [f"/api/pairs/{pair_id}/conic?u={u:.2f}&v={v:.2f}" for u, v in inliers[:512]]
             body_bytes = len(httpx.get(ours_url + paths[0]).content)
-            peer, peer_url = start([sys.executable, "-c", PEER_APP, "0", str(body_bytes), here],
-                                   env)
+            peer, peer_url = start(
+                [sys.executable, "-c", PEER_APP, "0", str(body_bytes), here], env
+            )
             processes.append(peer)
 
             stream = StreamReader(ours_url)
             stream.start()
             time.sleep(1.0)  # the stream is flowing before the clock starts
-            targets = [("ours: conic + arc + epipoles", ours_url, paths),
-                       ("peer: FastAPI constant JSON", peer_url, ["/constant"]),
-                       (f"peer: FastAPI constant {body_bytes} B", peer_url, ["/sized"])]
+            targets = [
+                ("ours: conic + arc + epipoles", ours_url, paths),
+                ("peer: FastAPI constant JSON", peer_url, ["/constant"]),
+                (f"peer: FastAPI constant {body_bytes} B", peer_url, ["/sized"]),
+            ]
             for _, base, route in targets:
                 asyncio.run(hammer(base, route, args.clients, 1.0))  # warm-up
             # Interleaved rounds, so that a change in the machine's load hits all alike.
@@ -180,7 +202,8 @@ def main() -> None:
                 for label, base, route in targets:
                     frames_before, clock = stream.frames, time.perf_counter()
                     latencies, errors = asyncio.run(
-                        hammer(base, route, args.clients, args.seconds / args.rounds))
+                        hammer(base, route, args.clients, args.seconds / args.rounds)
+                    )
                     fps = (stream.frames - frames_before) / (time.perf_counter() - clock)
                     runs[label].append((latencies, errors, time.perf_counter() - clock, fps))
             rows = [(label, summarise(parts)) for label, parts in runs.items()]
@@ -194,15 +217,21 @@ def main() -> None:
                 except subprocess.TimeoutExpired:
                     process.kill()
 
-    print(f"{args.clients} concurrent clients, {args.seconds:.0f} s each in {args.rounds} "
-          "interleaved rounds, loopback, "
-          f"{os.cpu_count()} cores shared by servers and clients; live MJPEG stream of our "
-          "server read throughout")
-    print(f"{'endpoint':36s} {'requests':>9s} {'req/s':>8s} {'p50 ms':>8s} {'p99 ms':>8s} "
-          f"{'errors':>7s} {'stream fps':>10s}")
+    print(
+        f"{args.clients} concurrent clients, {args.seconds:.0f} s each in {args.rounds} "
+        "interleaved rounds, loopback, "
+        f"{os.cpu_count()} cores shared by servers and clients; live MJPEG stream of our "
+        "server read throughout"
+    )
+    print(
+        f"{'endpoint':36s} {'requests':>9s} {'req/s':>8s} {'p50 ms':>8s} {'p99 ms':>8s} "
+        f"{'errors':>7s} {'stream fps':>10s}"
+    )
     for label, row in rows:
-        print(f"{label:36s} {row['requests']:9d} {row['rps']:8.0f} {row['p50_ms']:8.2f} "
-              f"{row['p99_ms']:8.2f} {row['errors']:7d} {row['stream_fps']:10.1f}")
+        print(
+            f"{label:36s} {row['requests']:9d} {row['rps']:8.0f} {row['p50_ms']:8.2f} "
+            f"{row['p99_ms']:8.2f} {row['errors']:7d} {row['stream_fps']:10.1f}"
+        )
     for base, error in FIRST_ERRORS.items():
         print(f"first error from {base}: {error}")
     print(json.dumps({label: row for label, row in rows}))

@@ -65,14 +65,13 @@ AlignmentResult Align(const Camera& nominal, const AlignmentObservations& obs,
   if (!(obs.rim_sigma_px > 0.0) || !(obs.feature_sigma_px > 0.0)) {
     throw std::invalid_argument("Align: sigmas must be > 0");
   }
-  double p[5] = {start.offset_mm.x(), start.offset_mm.y(), start.offset_mm.z(),
-                 start.tilt_rad.x(), start.tilt_rad.y()};
+  double p[5] = {start.offset_mm.x(), start.offset_mm.y(), start.offset_mm.z(), start.tilt_rad.x(),
+                 start.tilt_rad.y()};
   ceres::Problem problem;
   if (obs.rim) {
     const Eigen::Matrix2d R = Eigen::Rotation2Dd(obs.rim->angle_rad).toRotationMatrix();
     const Eigen::Matrix2d S =
-        R * Eigen::Vector2d(obs.rim->semi_major, obs.rim->semi_minor).asDiagonal() *
-        R.transpose();
+        R * Eigen::Vector2d(obs.rim->semi_major, obs.rim->semi_minor).asDiagonal() * R.transpose();
     problem.AddResidualBlock(
         new ceres::NumericDiffCostFunction<RimCost, ceres::CENTRAL, kRimSamples, 5>(
             new RimCost{nominal, obs.rim->center, S, obs.rim_sigma_px}),
@@ -145,8 +144,8 @@ std::vector<std::string> AlignmentAdvice(const AlignmentResult& result, double t
                                 const char* unit) {
     if (std::abs(value) >= 2.0 * sigma(k) * scale) return false;
     std::snprintf(line, sizeof line,
-                  "%s not determined (%.2f +- %.2f %s): add pattern features to the view",
-                  what, value, sigma(k) * scale, unit);
+                  "%s not determined (%.2f +- %.2f %s): add pattern features to the view", what,
+                  value, sigma(k) * scale, unit);
     advice.emplace_back(line);
     return true;
   };

@@ -22,10 +22,10 @@
 namespace omnipolar {
 
 struct AlignmentObservations {
-  std::optional<Ellipse> rim;        // the fitted rim (a circle is an ellipse with equal axes)
-  RowMatrixX2d feature_pixels;       // (N, 2) detected features
-  RowMatrixX3d feature_directions;   // (N, 3) their scene directions in F (any length)
-  double rim_sigma_px = 0.05;        // weights: the expected error of each
+  std::optional<Ellipse> rim;       // the fitted rim (a circle is an ellipse with equal axes)
+  RowMatrixX2d feature_pixels;      // (N, 2) detected features
+  RowMatrixX3d feature_directions;  // (N, 3) their scene directions in F (any length)
+  double rim_sigma_px = 0.05;       // weights: the expected error of each
   double feature_sigma_px = 0.3;
 };
 
@@ -47,8 +47,7 @@ AlignmentResult Align(const Camera& nominal, const AlignmentObservations& observ
 // 0.40 mm towards the mirror"), skipping corrections below the tolerances; a correction within
 // 2 sigma of zero is reported as not determined instead. Axes are the mirror frame's (z along
 // the mirror axis, from the camera towards the mirror).
-std::vector<std::string> AlignmentAdvice(const AlignmentResult& result,
-                                         double tolerance_mm = 0.02,
+std::vector<std::string> AlignmentAdvice(const AlignmentResult& result, double tolerance_mm = 0.02,
                                          double tolerance_deg = 0.02);
 
 }  // namespace omnipolar

@@ -11,8 +11,8 @@ namespace {
 Eigen::Vector3d MirrorAtImpl(double a, double b, double e, bool hyperbolic, double x, double y,
                              Eigen::Vector3d* normal) {
   const double rho2 = x * x + y * y;
-  const double s = hyperbolic ? std::sqrt(1.0 + rho2 / (b * b))
-                              : std::sqrt(std::max(0.0, 1.0 - rho2 / (b * b)));
+  const double s =
+      hyperbolic ? std::sqrt(1.0 + rho2 / (b * b)) : std::sqrt(std::max(0.0, 1.0 - rho2 / (b * b)));
   const double z = a * s - e;
   // Gradient of (z + e)^2 / a^2 -+ rho^2 / b^2.
   const double sign = hyperbolic ? -1.0 : 1.0;
@@ -26,7 +26,8 @@ MisplacedCamera::MisplacedCamera(const Camera& nominal, const Misplacement& misp
   if (nominal.model() != ModelId::kHyperbolic && nominal.model() != ModelId::kElliptic) {
     throw std::invalid_argument(
         "MisplacedCamera: needs a hyperbolic or elliptic camera (a perspective camera at F'), "
-        "got " + std::string(nominal.model_name()));
+        "got " +
+        std::string(nominal.model_name()));
   }
   if (nominal.rim_radius() == kNoRim) {
     throw std::invalid_argument("MisplacedCamera: the camera needs a rim_radius");
@@ -44,7 +45,6 @@ MisplacedCamera::MisplacedCamera(const Camera& nominal, const Misplacement& misp
                         : Eigen::Matrix3d::Identity();
   KR_ = nominal.K() * R * nominal.Rc();
 }
-
 
 Eigen::Vector3d MisplacedCamera::MirrorAt(double x, double y, Eigen::Vector3d* normal) const {
   return MirrorAtImpl(a_, b_, e_, hyperbolic_, x, y, normal);

@@ -119,8 +119,8 @@ TEST(Alignment, RimAloneCannotSeparateShiftFromTilt) {
   // ... and the advice does not send the assembler along that direction, but says so.
   int undetermined = 0;
   for (const std::string& line : AlignmentAdvice(result)) {
-    const bool sideways = line.rfind("move the camera", 0) == 0 &&
-                          line.find(" along ") != std::string::npos;
+    const bool sideways =
+        line.rfind("move the camera", 0) == 0 && line.find(" along ") != std::string::npos;
     EXPECT_FALSE(sideways) << line;
     EXPECT_NE(line.rfind("tilt the camera", 0), 0u) << line;
     undetermined += line.find("not determined") != std::string::npos;

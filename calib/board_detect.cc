@@ -128,9 +128,9 @@ BoardCorners DetectBoardCorners(const cv::Mat& image, cv::Size pattern_size, con
     return true;
   };
   if (options.sector_based) {
-    found = cv::findChessboardCornersSB(search, pattern_size, corners,
-                                        cv::CALIB_CB_NORMALIZE_IMAGE) &&
-            accept("sector-based");
+    found =
+        cv::findChessboardCornersSB(search, pattern_size, corners, cv::CALIB_CB_NORMALIZE_IMAGE) &&
+        accept("sector-based");
   }
   if (!found && options.sector_based_exhaustive) {
     found = cv::findChessboardCornersSB(
@@ -139,17 +139,16 @@ BoardCorners DetectBoardCorners(const cv::Mat& image, cv::Size pattern_size, con
             accept("sector-based exhaustive");
   }
   if (!found && options.classic) {
-    found = cv::findChessboardCorners(
-                search, pattern_size, corners,
-                cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE) &&
-            accept("classic");
+    found =
+        cv::findChessboardCorners(search, pattern_size, corners,
+                                  cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE) &&
+        accept("classic");
   }
   if (!found) {
-    result.reason = outside_mask
-                        ? "a board of " + SizeText(pattern_size) +
-                              " inner corners was found but reaches outside the mask"
-                        : "no board of " + SizeText(pattern_size) +
-                              " inner corners (cols x rows) found";
+    result.reason = outside_mask ? "a board of " + SizeText(pattern_size) +
+                                       " inner corners was found but reaches outside the mask"
+                                 : "no board of " + SizeText(pattern_size) +
+                                       " inner corners (cols x rows) found";
     return result;
   }
   // The classic quads' corners are only pixel-accurate and the plain sector-based fit leaves

@@ -116,8 +116,9 @@ double LargestErrorPx(const RowMatrixX2d& found, const RowMatrixX2d& truth, cv::
       for (int c = 0; c < pattern.width; ++c) {
         const int rr = (flip & 1) ? pattern.height - 1 - r : r;
         const int cc = (flip & 2) ? pattern.width - 1 - c : c;
-        largest = std::max(largest, (found.row(rr * pattern.width + cc) -
-                                     truth.row(r * pattern.width + c)).norm());
+        largest = std::max(
+            largest,
+            (found.row(rr * pattern.width + cc) - truth.row(r * pattern.width + c)).norm());
       }
     }
     best = std::min(best, largest);
@@ -135,7 +136,9 @@ TEST(BoardDetect, UnifiedCameraBoardsRoundTheMirror) {
   const Camera cam = testing::TestUnified();
   const std::uint64_t seed = testing::SeedFromTestName();
   SCOPED_TRACE("seed " + std::to_string(seed));
-  struct Pose { double azimuth_deg, elevation_deg, distance_mm, roll_deg; };
+  struct Pose {
+    double azimuth_deg, elevation_deg, distance_mm, roll_deg;
+  };
   for (const Pose& p : {Pose{20, 15, 700, 10}, Pose{150, 35, 800, -25}, Pose{260, 50, 650, 40}}) {
     SCOPED_TRACE("azimuth " + std::to_string(p.azimuth_deg) + " elevation " +
                  std::to_string(p.elevation_deg));
@@ -234,8 +237,7 @@ TEST(BoardDetect, NoBoardAndWrongPatternSize) {
 TEST(BoardDetect, BadInputThrows) {
   const cv::Mat grey(64, 64, CV_8U, cv::Scalar(0));
   EXPECT_THROW(DetectBoardCorners(cv::Mat(), cv::Size(6, 8)), std::invalid_argument);
-  EXPECT_THROW(DetectBoardCorners(cv::Mat(64, 64, CV_32F), cv::Size(6, 8)),
-               std::invalid_argument);
+  EXPECT_THROW(DetectBoardCorners(cv::Mat(64, 64, CV_32F), cv::Size(6, 8)), std::invalid_argument);
   EXPECT_THROW(DetectBoardCorners(grey, cv::Size(2, 8)), std::invalid_argument);
   EXPECT_THROW(DetectBoardCorners(grey, cv::Size(6, 8), cv::Mat(32, 64, CV_8U)),
                std::invalid_argument);

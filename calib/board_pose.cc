@@ -1,7 +1,7 @@
 #include "calib/board_pose.h"
 
-#include <Eigen/Geometry>
 #include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
 #include <Eigen/SVD>
 
 namespace omnipolar {

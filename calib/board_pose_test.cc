@@ -21,8 +21,8 @@ RowMatrixX2d Board(int cols, int rows, double square_mm) {
 
 TEST(BoardPoseFromBearings, RecoversAnExactPoseAllAroundTheViewpoint) {
   const RowMatrixX2d xy = Board(8, 6, 30.0);
-  for (const Eigen::Vector3d axis : {Eigen::Vector3d(1, 0.2, 0), Eigen::Vector3d(0, 1, 1),
-                                     Eigen::Vector3d(0.3, -1, 2)}) {
+  for (const Eigen::Vector3d axis :
+       {Eigen::Vector3d(1, 0.2, 0), Eigen::Vector3d(0, 1, 1), Eigen::Vector3d(0.3, -1, 2)}) {
     for (const Eigen::Vector3d t : {Eigen::Vector3d(500, 0, -300), Eigen::Vector3d(-50, 80, 900),
                                     Eigen::Vector3d(0, -700, 100)}) {
       const Eigen::Matrix3d R = testing::RotationAbout(axis, 2.1);

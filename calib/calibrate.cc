@@ -27,8 +27,8 @@ std::string MirrorName(ModelId model, int k) {
 }
 
 std::string ParameterName(ModelId model, int k) {
-  static const char* kNames[] = {"fx", "fy", "skew", "cx", "cy", "", "",
-                                 "tilt_x_rad", "tilt_y_rad", "k1", "k2", "p1", "p2"};
+  static const char* kNames[] = {"fx",         "fy",         "skew", "cx", "cy", "",  "",
+                                 "tilt_x_rad", "tilt_y_rad", "k1",   "k2", "p1", "p2"};
   if (k == kMirror0 || k == kMirror1) return MirrorName(model, k - kMirror0);
   return kNames[k];
 }
@@ -73,8 +73,6 @@ UnifiedCamera StartCamera(const std::vector<BoardView>& views, const Calibration
   p[kTiltX] = p[kTiltY] = 0.0;
   return UnifiedFromMirror(CameraFromIntrinsics(o.initial->model(), p)).camera;
 }
-
-
 
 }  // namespace
 
@@ -171,10 +169,10 @@ CalibrationResult Calibrate(const std::vector<BoardView>& views,
       candidates.push_back(FitFrom(other_intrinsics, other_poses, fit_views, options, true));
     }
   }
-  const FitCandidate& best = *std::min_element(
-      candidates.begin(), candidates.end(), [](const FitCandidate& x, const FitCandidate& y) {
-        return x.report.final_cost < y.report.final_cost;
-      });
+  const FitCandidate& best = *std::min_element(candidates.begin(), candidates.end(),
+                                               [](const FitCandidate& x, const FitCandidate& y) {
+                                                 return x.report.final_cost < y.report.final_cost;
+                                               });
   intrinsics = best.intrinsics;
   poses = best.poses;
   // The covariance at the chosen solution only (the solver restarts at its minimum).

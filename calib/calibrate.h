@@ -48,7 +48,7 @@ struct CalibrationOptions {
   double loss_scale_px = 1.0;
   LensDistortion distortion = LensDistortion::kNone;
   bool fix_skew = false;
-  bool fix_tilt = false;  // hold Rc = I (hyperbolic, elliptic)
+  bool fix_tilt = false;         // hold Rc = I (hyperbolic, elliptic)
   std::optional<double> fix_xi;  // unified only: hold xi at this value
   int max_iterations = 200;
   // Throws std::invalid_argument naming the bad field.
@@ -82,7 +82,6 @@ struct CalibrationResult {
 
 // Throws std::invalid_argument for inconsistent input (a view whose board and corner counts
 // differ, a non-planar board, bad options) or when no view is left to calibrate from.
-CalibrationResult Calibrate(const std::vector<BoardView>& views,
-                            const CalibrationOptions& options);
+CalibrationResult Calibrate(const std::vector<BoardView>& views, const CalibrationOptions& options);
 
 }  // namespace omnipolar

@@ -37,10 +37,12 @@ Camera CameraFromIntrinsics(ModelId model, const IntrinsicParams& p, double rim_
   switch (model) {
     case ModelId::kHyperbolic:
       return HyperbolicCamera(p[kMirror0], p[kMirror1], K, Rc, rim_radius);
-    case ModelId::kElliptic: return EllipticCamera(p[kMirror0], p[kMirror1], K, Rc, rim_radius);
+    case ModelId::kElliptic:
+      return EllipticCamera(p[kMirror0], p[kMirror1], K, Rc, rim_radius);
     case ModelId::kParabolic:  // a turn about the axis is a board pose: Rc = I
       return ParabolicCamera(p[kMirror0], K, Eigen::Matrix3d::Identity(), rim_radius);
-    case ModelId::kUnified: break;
+    case ModelId::kUnified:
+      break;
   }
   return UnifiedCamera(p[kMirror0], K);
 }
@@ -56,8 +58,7 @@ std::vector<std::optional<PoseParams>> LinearPoses(const Camera& camera,
   return poses;
 }
 
-double LinearPoseScore(const Camera& camera, const std::vector<BoardView>& views,
-                       double width_px) {
+double LinearPoseScore(const Camera& camera, const std::vector<BoardView>& views, double width_px) {
   const auto poses = LinearPoses(camera, views);
   const double miss = width_px * width_px;
   double score = 0.0;

@@ -15,10 +15,19 @@ namespace omnipolar {
 
 // One intrinsics block for every model; entries a model does not use are held constant.
 enum IntrinsicIndex : int {
-  kFx = 0, kFy, kSkew, kCx, kCy,
-  kMirror0, kMirror1,  // the model's mirror parameters in its order: (a, b), (b, -), (xi, -)
-  kTiltX, kTiltY,      // Rc as an angle-axis vector (rad) in the plane z = 0
-  kK1, kK2, kP1, kP2,  // radial-tangential distortion of the lens
+  kFx = 0,
+  kFy,
+  kSkew,
+  kCx,
+  kCy,
+  kMirror0,
+  kMirror1,  // the model's mirror parameters in its order: (a, b), (b, -), (xi, -)
+  kTiltX,
+  kTiltY,  // Rc as an angle-axis vector (rad) in the plane z = 0
+  kK1,
+  kK2,
+  kP1,
+  kP2,  // radial-tangential distortion of the lens
   kNumIntrinsics
 };
 

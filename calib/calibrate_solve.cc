@@ -3,10 +3,9 @@
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <memory>
-
-#include <Eigen/Eigenvalues>
 
 #include "calib/calibrate_residual.h"
 #include "geometry/mirror_models.h"
@@ -31,9 +30,12 @@ namespace {
 
 ceres::LossFunction* MakeLoss(CalibrationLoss loss, double scale_px) {
   switch (loss) {
-    case CalibrationLoss::kHuber: return new ceres::HuberLoss(scale_px);
-    case CalibrationLoss::kCauchy: return new ceres::CauchyLoss(scale_px);
-    case CalibrationLoss::kSquared: break;
+    case CalibrationLoss::kHuber:
+      return new ceres::HuberLoss(scale_px);
+    case CalibrationLoss::kCauchy:
+      return new ceres::CauchyLoss(scale_px);
+    case CalibrationLoss::kSquared:
+      break;
   }
   return nullptr;
 }
@@ -49,8 +51,11 @@ void BoundMirror(ModelId model, double* intrinsics, ceres::Problem* problem) {
       problem->SetParameterLowerBound(intrinsics, kMirror1, 1e-6 * a);
       problem->SetParameterUpperBound(intrinsics, kMirror1, (1.0 - 1e-9) * a);
       break;
-    case ModelId::kUnified: problem->SetParameterLowerBound(intrinsics, kMirror0, 1e-9); break;
-    case ModelId::kParabolic: break;
+    case ModelId::kUnified:
+      problem->SetParameterLowerBound(intrinsics, kMirror0, 1e-9);
+      break;
+    case ModelId::kParabolic:
+      break;
   }
 }
 
@@ -109,10 +114,10 @@ StageReport SolveBoards(const std::vector<BoardView>& views, const StageSettings
     using Model = decltype(m);
     for (size_t v = 0; v < views.size(); ++v) {
       for (Eigen::Index i = 0; i < views[v].board_mm.rows(); ++i) {
-        auto* cost = new ceres::AutoDiffCostFunction<BoardCornerResidual<Model>, 2,
-                                                     kNumIntrinsics, 6>(
-            new BoardCornerResidual<Model>(views[v].corners_px.row(i).transpose(),
-                                           views[v].board_mm.row(i).transpose()));
+        auto* cost =
+            new ceres::AutoDiffCostFunction<BoardCornerResidual<Model>, 2, kNumIntrinsics, 6>(
+                new BoardCornerResidual<Model>(views[v].corners_px.row(i).transpose(),
+                                               views[v].board_mm.row(i).transpose()));
         problem.AddResidualBlock(cost, MakeLoss(settings.loss, settings.loss_scale_px), K,
                                  (*poses)[v].data());
       }
@@ -145,8 +150,8 @@ StageReport SolveBoards(const std::vector<BoardView>& views, const StageSettings
   if (settings.covariance && summary.IsSolutionUsable()) {
     std::vector<double*> blocks = {K};
     for (PoseParams& pose : *poses) blocks.push_back(pose.data());
-    report.covariance = IntrinsicsCovariance(&problem, blocks,
-                                             static_cast<int>(settings.free_intrinsics.size()));
+    report.covariance =
+        IntrinsicsCovariance(&problem, blocks, static_cast<int>(settings.free_intrinsics.size()));
   }
   return report;
 }

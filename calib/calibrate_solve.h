@@ -2,11 +2,10 @@
 // intrinsics block (calibrate_residual.h) and one pose block per view.
 #pragma once
 
+#include <Eigen/Core>
 #include <array>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "calib/calibrate.h"
 

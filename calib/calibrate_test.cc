@@ -39,8 +39,8 @@ std::vector<BoardView> RenderViews(const Camera& camera, int count, std::mt19937
     const Eigen::Vector3d d =
         Eigen::Vector3d(normal(*rng), normal(*rng), normal(*rng)).normalized();
     // The board's normal (its z) along -d, then turned a little.
-    const Eigen::Matrix3d facing = Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), -d)
-                                       .toRotationMatrix();
+    const Eigen::Matrix3d facing =
+        Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), -d).toRotationMatrix();
     const Eigen::Matrix3d R =
         testing::RotationAbout({normal(*rng), normal(*rng), normal(*rng)}, 0.6 * uniform(*rng)) *
         facing * testing::RotationAbout(Eigen::Vector3d::UnitZ(), 6.3 * uniform(*rng));
@@ -60,20 +60,24 @@ std::vector<BoardView> RenderViews(const Camera& camera, int count, std::mt19937
 void ExpectWithinCovariance(const CalibrationResult& r, const Camera& truth) {
   ASSERT_EQ(r.covariance.rows(), static_cast<int>(r.parameter_names.size()));
   const Eigen::Matrix3d& K = truth.K();
-  const double tilt_x = truth.model() == ModelId::kHyperbolic || truth.model() == ModelId::kElliptic
-                            ? Eigen::AngleAxisd(truth.Rc()).angle() *
-                                  Eigen::AngleAxisd(truth.Rc()).axis().x()
-                            : 0.0;
+  const double tilt_x =
+      truth.model() == ModelId::kHyperbolic || truth.model() == ModelId::kElliptic
+          ? Eigen::AngleAxisd(truth.Rc()).angle() * Eigen::AngleAxisd(truth.Rc()).axis().x()
+          : 0.0;
   const double tilt_y = tilt_x == 0.0 ? 0.0
                                       : Eigen::AngleAxisd(truth.Rc()).angle() *
                                             Eigen::AngleAxisd(truth.Rc()).axis().y();
   const double mirror = truth.mirror_params().back();
   const std::map<std::string, std::pair<double, double>> value = {
-      {"fx", {r.camera.K()(0, 0), K(0, 0)}},       {"fy", {r.camera.K()(1, 1), K(1, 1)}},
-      {"skew", {r.camera.K()(0, 1), K(0, 1)}},     {"cx", {r.camera.K()(0, 2), K(0, 2)}},
-      {"cy", {r.camera.K()(1, 2), K(1, 2)}},       {"xi", {r.camera.mirror_params()[0], mirror}},
+      {"fx", {r.camera.K()(0, 0), K(0, 0)}},
+      {"fy", {r.camera.K()(1, 1), K(1, 1)}},
+      {"skew", {r.camera.K()(0, 1), K(0, 1)}},
+      {"cx", {r.camera.K()(0, 2), K(0, 2)}},
+      {"cy", {r.camera.K()(1, 2), K(1, 2)}},
+      {"xi", {r.camera.mirror_params()[0], mirror}},
       {"b_mm", {r.camera.mirror_params().back(), mirror}},
-      {"tilt_x_rad", {0.0, tilt_x}},               {"tilt_y_rad", {0.0, tilt_y}}};
+      {"tilt_x_rad", {0.0, tilt_x}},
+      {"tilt_y_rad", {0.0, tilt_y}}};
   Eigen::Vector3d w;
   {
     const Eigen::AngleAxisd aa(r.camera.Rc());

@@ -24,8 +24,10 @@ UnifiedShape UnifiedShapeOf(ModelId model, const double* p) {
       const double den = 2.0 * a * a - b * b;
       return {2.0 * e * a / den, b * b / den};
     }
-    case ModelId::kParabolic: return {1.0, p[0]};
-    case ModelId::kUnified: break;
+    case ModelId::kParabolic:
+      return {1.0, p[0]};
+    case ModelId::kUnified:
+      break;
   }
   ThrowInvalid("UnifiedShapeOf needs a mirror model, got the unified model");
 }
@@ -38,17 +40,17 @@ UnifiedEquivalent UnifiedFromMirror(const Camera& mirror) {
   const double tilt = std::max(Rc.row(2).head<2>().cwiseAbs().maxCoeff(),
                                Rc.col(2).head<2>().cwiseAbs().maxCoeff());
   if (tilt > 1e-12) {
-    ThrowInvalid("UnifiedFromMirror needs an aligned camera (Rc a rotation about the mirror "
-                 "axis z); a tilted lens has no exact unified equivalent, got Rc = " +
-                 FormatMatrix(Rc));
+    ThrowInvalid(
+        "UnifiedFromMirror needs an aligned camera (Rc a rotation about the mirror "
+        "axis z); a tilted lens has no exact unified equivalent, got Rc = " +
+        FormatMatrix(Rc));
   }
   const UnifiedShape shape = UnifiedShapeOf(mirror.model(), mirror.mirror_params().data());
   const Eigen::Matrix3d K = mirror.K() * Eigen::Vector3d(shape.s, shape.s, 1.0).asDiagonal();
   return {UnifiedCamera(shape.xi, K), ReflectionToUnified(mirror.model()) * Rc};
 }
 
-MirrorEquivalent MirrorFromUnified(const UnifiedCamera& unified, ModelId model,
-                                   double scale_mm) {
+MirrorEquivalent MirrorFromUnified(const UnifiedCamera& unified, ModelId model, double scale_mm) {
   CheckPositive(scale_mm, "scale_mm (the mirror's a, or b for the parabolic mirror)");
   const double xi = unified.mirror_params()[0];
   const auto K_mirror = [&](double s) -> Eigen::Matrix3d {

@@ -18,9 +18,12 @@ Camera AlignedTestCamera(ModelId id) {
   const Camera c = testing::TestCamera(id);
   const auto& p = c.mirror_params();
   switch (id) {
-    case ModelId::kHyperbolic: return HyperbolicCamera(p[0], p[1], c.K());
-    case ModelId::kElliptic: return EllipticCamera(p[0], p[1], c.K());
-    default: return c;  // the parabolic test camera's Rc is a turn about z: convertible
+    case ModelId::kHyperbolic:
+      return HyperbolicCamera(p[0], p[1], c.K());
+    case ModelId::kElliptic:
+      return EllipticCamera(p[0], p[1], c.K());
+    default:
+      return c;  // the parabolic test camera's Rc is a turn about z: convertible
   }
 }
 

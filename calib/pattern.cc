@@ -16,8 +16,8 @@ Eigen::Vector3d Direction(double elevation_deg, double azimuth_deg) {
   return {std::cos(e) * std::cos(a), std::cos(e) * std::sin(a), std::sin(e)};
 }
 
-void DrawPolylines(cv::Mat* canvas, const std::vector<RowMatrixX2d>& lines,
-                   const cv::Scalar& color, int thickness) {
+void DrawPolylines(cv::Mat* canvas, const std::vector<RowMatrixX2d>& lines, const cv::Scalar& color,
+                   int thickness) {
   constexpr int kShift = 4;  // sub-pixel vertices: 1/16 px
   for (const RowMatrixX2d& line : lines) {
     std::vector<cv::Point> pts(line.rows());

@@ -20,7 +20,7 @@ namespace omnipolar {
 struct PatternSpec {
   std::vector<double> elevations_deg = {-60, -45, -30, -15, 0, 15, 30};
   std::vector<double> azimuths_deg = {0, 30, 60, 90, 120, 150, 180, 210, 240, 270, 300, 330};
-  int samples = 360;  // points per circle / per radial line
+  int samples = 360;   // points per circle / per radial line
   void Check() const;  // throws std::invalid_argument
 };
 

@@ -20,8 +20,8 @@ inline float Bilinear(const cv::Mat& gray, double u, double v) {
 
 // The interval of r for which origin + r dir lies inside the image (slab method); empty when
 // lo > hi.
-void InsideInterval(const cv::Mat& gray, const Eigen::Vector2d& origin,
-                    const Eigen::Vector2d& dir, double* lo, double* hi) {
+void InsideInterval(const cv::Mat& gray, const Eigen::Vector2d& origin, const Eigen::Vector2d& dir,
+                    double* lo, double* hi) {
   const double size[2] = {gray.cols - 1.0, gray.rows - 1.0};
   for (int k = 0; k < 2; ++k) {
     if (std::abs(dir(k)) < 1e-12) {
@@ -92,13 +92,19 @@ std::optional<RayEdge> EdgeAlongRay(const cv::Mat& gray, const Eigen::Vector2d& 
   if (!(strongest > floor_strength) || strongest <= 0.0f) return std::nullopt;
   if (options.pick == EdgePick::kStrongest) {
     for (int i = 1; i + 1 < m; ++i) {
-      if (g[i] == strongest && g[i] > g[i + 1]) { best = i; break; }
+      if (g[i] == strongest && g[i] > g[i + 1]) {
+        best = i;
+        break;
+      }
     }
   } else {
     const float threshold =
         std::max(floor_strength, static_cast<float>(options.relative_strength) * strongest);
     for (int i = m - 2; i >= 1; --i) {
-      if (g[i] >= threshold && g[i] >= g[i - 1] && g[i] > g[i + 1]) { best = i; break; }
+      if (g[i] >= threshold && g[i] >= g[i - 1] && g[i] > g[i + 1]) {
+        best = i;
+        break;
+      }
     }
   }
   if (best < 0) return std::nullopt;

@@ -46,8 +46,8 @@ Evaluation Evaluate(const Eigen::Ref<const RowMatrixX2d>& points,
 
 }  // namespace
 
-double EllipseDistance(const Eigen::Vector2d& c, const Eigen::Matrix2d& S,
-                       const Eigen::Vector2d& p, double* t_foot) {
+double EllipseDistance(const Eigen::Vector2d& c, const Eigen::Matrix2d& S, const Eigen::Vector2d& p,
+                       double* t_foot) {
   const Eigen::Vector2d q = S.inverse() * (p - c);
   double t = std::atan2(q.y(), q.x());
   // Newton on f(t) = (p - x(t)) . x'(t) = 0; the start (the point's "eccentric angle") is close

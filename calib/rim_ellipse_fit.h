@@ -28,8 +28,8 @@ struct EllipseFit {
 
 // Orthogonal (signed, positive outside) distance of p from the ellipse c + S (cos t, sin t);
 // *t_foot receives the foot's parameter.
-double EllipseDistance(const Eigen::Vector2d& c, const Eigen::Matrix2d& S,
-                       const Eigen::Vector2d& p, double* t_foot);
+double EllipseDistance(const Eigen::Vector2d& c, const Eigen::Matrix2d& S, const Eigen::Vector2d& p,
+                       double* t_foot);
 
 // Fit from a circle (the geometric circle fit is the natural start). nullopt for < 6 points or
 // when the fit degenerates.

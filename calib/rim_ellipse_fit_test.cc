@@ -1,8 +1,8 @@
 #include "calib/rim_ellipse_fit.h"
 
-#include <Eigen/Geometry>
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <cmath>
 #include <random>
 

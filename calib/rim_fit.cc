@@ -76,19 +76,18 @@ RowMatrixX2d Select(const RowMatrixX2d& points, const std::vector<char>& mask) {
 }
 
 // RANSAC then the geometric fit of its inliers.
-std::optional<CircleFit> RobustCircle(const RowMatrixX2d& points, double inlier_px,
-                                      double huber_px, double min_radius, double max_radius,
+std::optional<CircleFit> RobustCircle(const RowMatrixX2d& points, double inlier_px, double huber_px,
+                                      double min_radius, double max_radius,
                                       std::vector<char>* mask) {
-  const auto seed_circle = RansacCircle(points, inlier_px, min_radius, max_radius,
-                                        kRansacIterations, 1u, mask);
+  const auto seed_circle =
+      RansacCircle(points, inlier_px, min_radius, max_radius, kRansacIterations, 1u, mask);
   if (!seed_circle) return std::nullopt;
   const RowMatrixX2d inliers = Select(points, *mask);
   return GeometricCircleFit(inliers, *seed_circle, huber_px);
 }
 
 std::optional<Circle> CoarseRim(const cv::Mat& gray, const Eigen::Vector2d& start,
-                                const RimOptions& options, double min_radius,
-                                double max_radius) {
+                                const RimOptions& options, double min_radius, double max_radius) {
   const double scale =
       std::max(1.0, static_cast<double>(std::max(gray.cols, gray.rows)) / options.coarse_size);
   cv::Mat small = gray;
@@ -105,8 +104,7 @@ std::optional<Circle> CoarseRim(const cv::Mat& gray, const Eigen::Vector2d& star
   RayEdgeOptions ray;
   ray.pick = EdgePick::kOutermost;
   const double r_max = std::hypot(small.cols, small.rows);
-  EdgeSet edges = EdgesOnRays(small, origin, kCoarseRays, 3.0, r_max, ray, false,
-                              options.min_snr);
+  EdgeSet edges = EdgesOnRays(small, origin, kCoarseRays, 3.0, r_max, ray, false, options.min_snr);
   for (Eigen::Index i = 0; i < edges.count; ++i) {
     edges.points(i, 0) = (edges.points(i, 0) + 0.5) * sx - 0.5;
     edges.points(i, 1) = (edges.points(i, 1) + 0.5) * sy - 0.5;
@@ -182,8 +180,8 @@ std::optional<RimFit> FitRim(const cv::Mat& image, const RimOptions& options) {
   // and the ellipse gathers the rest over a few rounds of fit and reselection.
   const double gather_px = options.fit_ellipse ? 2.0 * options.inlier_px : options.inlier_px;
   std::vector<char> mask;
-  auto circle = RobustCircle(edges.points, gather_px, options.huber_px, min_radius, max_radius,
-                             &mask);
+  auto circle =
+      RobustCircle(edges.points, gather_px, options.huber_px, min_radius, max_radius, &mask);
   if (!circle) return std::nullopt;
   RimFit rim;
   rim.rays_with_edge = edges.count;

@@ -30,19 +30,19 @@ struct RimOptions {
   std::optional<Eigen::Vector2d> center_guess;  // px; default: the image centre
   // px; with center_guess, skips the coarse stage (the guess must be within band_px).
   std::optional<double> radius_guess;
-  int num_rays = 360;          // fine-stage rays, evenly spread in angle
-  int coarse_size = 256;       // px, the longer side of the coarse image
-  double band_px = 12.0;       // half-width of the fine search band about the coarse circle
-  double smoothing_px = 1.5;   // derivative-of-Gaussian sigma along the rays (full resolution)
-  int across_px = 2;           // each fine-ray sample averages 2 across_px + 1 px across the ray
+  int num_rays = 360;         // fine-stage rays, evenly spread in angle
+  int coarse_size = 256;      // px, the longer side of the coarse image
+  double band_px = 12.0;      // half-width of the fine search band about the coarse circle
+  double smoothing_px = 1.5;  // derivative-of-Gaussian sigma along the rays (full resolution)
+  int across_px = 2;          // each fine-ray sample averages 2 across_px + 1 px across the ray
   double min_radius_fraction = 0.1;  // of the shorter image side: smaller circles are refused
   // An edge must be this many times the noise level of the derivative (estimated from the
   // coarse rays by the median absolute deviation) to count.
   double min_snr = 4.0;
-  double inlier_px = 2.0;      // RANSAC threshold at full resolution
-  double huber_px = 1.0;       // Huber scale of the final fit
+  double inlier_px = 2.0;             // RANSAC threshold at full resolution
+  double huber_px = 1.0;              // Huber scale of the final fit
   double min_inlier_fraction = 0.15;  // of num_rays: fewer inliers means no rim found
-  void Check() const;          // throws std::invalid_argument naming the bad option
+  void Check() const;                 // throws std::invalid_argument naming the bad option
 };
 
 struct RimFit {

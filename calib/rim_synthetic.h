@@ -12,16 +12,16 @@ namespace omnipolar {
 
 struct RimImageSpec {
   int width = 1024, height = 1024;
-  Eigen::Vector2d center{511.5, 511.5};          // px
+  Eigen::Vector2d center{511.5, 511.5};           // px
   double semi_major = 400.0, semi_minor = 400.0;  // px; equal for a circle
   double angle_rad = 0.0;                         // of the major axis
-  double blur_px = 1.5;          // Gaussian sigma of the rim's blur
-  double noise_grey = 3.0;       // sigma of additive Gaussian noise (grey levels)
+  double blur_px = 1.5;                           // Gaussian sigma of the rim's blur
+  double noise_grey = 3.0;                        // sigma of additive Gaussian noise (grey levels)
   double inside_grey = 190.0, outside_grey = 35.0;
-  double vignetting = 0.3;       // the mirror's brightness falls by this fraction at the rim
+  double vignetting = 0.3;            // the mirror's brightness falls by this fraction at the rim
   double reflection_fraction = 0.25;  // radius of the camera's dark reflection / rim radius
-  int wedges = 12;               // scene texture wedges, ending inside 0.92 of the rim
-  int glare_spots = 4;           // saturated blobs, some near the rim
+  int wedges = 12;                    // scene texture wedges, ending inside 0.92 of the rim
+  int glare_spots = 4;                // saturated blobs, some near the rim
   unsigned seed = 1;
 };
 

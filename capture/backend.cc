@@ -6,10 +6,14 @@ namespace omnipolar::capture {
 
 const char* DeviceStateName(DeviceState state) {
   switch (state) {
-    case DeviceState::kClosed: return "closed";
-    case DeviceState::kOpen: return "open";
-    case DeviceState::kConfigured: return "configured";
-    case DeviceState::kStreaming: break;
+    case DeviceState::kClosed:
+      return "closed";
+    case DeviceState::kOpen:
+      return "open";
+    case DeviceState::kConfigured:
+      return "configured";
+    case DeviceState::kStreaming:
+      break;
   }
   return "streaming";
 }
@@ -30,9 +34,9 @@ Status Backend::Open() {
 
 Status Backend::RequireConfigurable(const char* call) const {
   if (state_ == DeviceState::kOpen || state_ == DeviceState::kConfigured) return Status::Ok();
-  return Status(ErrorCode::kWrongState, std::string(call) +
-                                            " needs the device open or configured, it is " +
-                                            DeviceStateName(state_));
+  return Status(
+      ErrorCode::kWrongState,
+      std::string(call) + " needs the device open or configured, it is " + DeviceStateName(state_));
 }
 
 Negotiation Backend::Negotiate(const CaptureConfig& requested) const {

@@ -28,7 +28,7 @@ struct StreamStats {
   std::uint64_t dropped = 0;          // frames dropped because the reader fell behind
   std::uint64_t missing_packets = 0;  // network backends: packets never received
   std::uint64_t resent_packets = 0;
-  std::uint64_t timeouts = 0;         // WaitFrame calls that saw no frame in time
+  std::uint64_t timeouts = 0;  // WaitFrame calls that saw no frame in time
 };
 
 class Backend {
@@ -43,17 +43,17 @@ class Backend {
   virtual std::string backend_name() const = 0;
   virtual std::string model() const { return {}; }
 
-  Status Open();                                         // closed -> open
+  Status Open();  // closed -> open
   // What Configure would do with this request, without doing it (open or configured).
   Result<Negotiation> Validate(const CaptureConfig& requested) const;
   // open | configured -> configured; an invalid request fails with the reasons and changes
   // nothing. The negotiated configuration is kept in config().
   Result<Negotiation> Configure(const CaptureConfig& requested);
-  Status Start();                                        // configured -> streaming
-  Status Stop();                                         // streaming -> configured
-  Status Close();                                        // any -> closed; stops first
-  Result<Frame> WaitFrame(int timeout_ms);               // streaming
-  Status Trigger();                                      // streaming, software trigger
+  Status Start();                           // configured -> streaming
+  Status Stop();                            // streaming -> configured
+  Status Close();                           // any -> closed; stops first
+  Result<Frame> WaitFrame(int timeout_ms);  // streaming
+  Status Trigger();                         // streaming, software trigger
   const CaptureConfig& config() const { return config_; }
   StreamStats stats() const;
 

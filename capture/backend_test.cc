@@ -21,16 +21,28 @@ class ScriptedBackend : public Backend {
   ErrorCode next_frame = ErrorCode::kOk;
 
  protected:
-  Status OpenDevice() override { calls.push_back("open"); return Status::Ok(); }
+  Status OpenDevice() override {
+    calls.push_back("open");
+    return Status::Ok();
+  }
   Negotiation ValidateConfig(const CaptureConfig& requested) const override {
     Negotiation n;
     n.config = requested;
     n.config.width = AdjustInt("width", requested.width, 16, 640, 16, &n);
     return n;
   }
-  Status ApplyConfig(const CaptureConfig&) override { calls.push_back("apply"); return {}; }
-  Status StartDevice() override { calls.push_back("start"); return Status::Ok(); }
-  Status StopDevice() override { calls.push_back("stop"); return Status::Ok(); }
+  Status ApplyConfig(const CaptureConfig&) override {
+    calls.push_back("apply");
+    return {};
+  }
+  Status StartDevice() override {
+    calls.push_back("start");
+    return Status::Ok();
+  }
+  Status StopDevice() override {
+    calls.push_back("stop");
+    return Status::Ok();
+  }
   void CloseDevice() override { calls.push_back("close"); }
   Result<Frame> WaitDeviceFrame(int) override {
     if (next_frame != ErrorCode::kOk) return Status(next_frame, "scripted");

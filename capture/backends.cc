@@ -16,19 +16,19 @@ namespace omnipolar::capture {
 
 const std::vector<BackendEntry>& CompiledBackends() {
   static const std::vector<BackendEntry> entries = {
-      {"sim", "renders a synthetic scene through a geometry camera model", CreateSimBackend,
-       ListSimDevices},
-      {"replay", "plays back a folder of frames recorded by omnipolar capture",
-       CreateReplayBackend, ListReplayDevices},
+    {"sim", "renders a synthetic scene through a geometry camera model", CreateSimBackend,
+     ListSimDevices},
+    {"replay", "plays back a folder of frames recorded by omnipolar capture", CreateReplayBackend,
+     ListReplayDevices},
 #if OMNIPOLAR_WITH_ARAVIS
-      {"aravis", "GigE Vision / USB3 Vision cameras through Aravis 0.8", CreateAravisBackend,
-       ListAravisDevices},
+    {"aravis", "GigE Vision / USB3 Vision cameras through Aravis 0.8", CreateAravisBackend,
+     ListAravisDevices},
 #endif
 #if OMNIPOLAR_WITH_V4L2
-      {"v4l2", "USB (UVC) cameras through Video4Linux2", CreateV4l2Backend, ListV4l2Devices},
+    {"v4l2", "USB (UVC) cameras through Video4Linux2", CreateV4l2Backend, ListV4l2Devices},
 #endif
 #if OMNIPOLAR_WITH_LIBCAMERA
-      {"libcamera", "cameras through libcamera", CreateLibcameraBackend, ListLibcameraDevices},
+    {"libcamera", "cameras through libcamera", CreateLibcameraBackend, ListLibcameraDevices},
 #endif
   };
   return entries;
@@ -42,8 +42,8 @@ Result<std::unique_ptr<Backend>> CreateBackend(const std::string& text) {
     if (entry.scheme == uri->scheme) return entry.create(uri.value());
     known += (known.empty() ? "" : ", ") + std::string(entry.scheme) + "://";
   }
-  return Status(ErrorCode::kInvalidArgument, "no backend for '" + uri->scheme +
-                                                 "://' in this build; compiled: " + known);
+  return Status(ErrorCode::kInvalidArgument,
+                "no backend for '" + uri->scheme + "://' in this build; compiled: " + known);
 }
 
 std::vector<DeviceInfo> ListDevices() {

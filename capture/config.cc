@@ -17,9 +17,12 @@ void Refuse(Negotiation* n, std::string reason) {
 
 const char* ConfigValidityName(ConfigValidity validity) {
   switch (validity) {
-    case ConfigValidity::kValid: return "valid";
-    case ConfigValidity::kAdjusted: return "adjusted";
-    case ConfigValidity::kInvalid: break;
+    case ConfigValidity::kValid:
+      return "valid";
+    case ConfigValidity::kAdjusted:
+      return "adjusted";
+    case ConfigValidity::kInvalid:
+      break;
   }
   return "invalid";
 }
@@ -52,8 +55,8 @@ int AdjustInt(const char* name, int value, int lo, int hi, int step, Negotiation
   if (step > 1) adjusted = lo + (adjusted - lo) / step * step;
   if (adjusted != value) {
     std::ostringstream out;
-    out << name << " " << value << " -> " << adjusted << " (range " << lo << ".." << hi
-        << ", step " << step << ")";
+    out << name << " " << value << " -> " << adjusted << " (range " << lo << ".." << hi << ", step "
+        << step << ")";
     Adjust(negotiation, out.str());
   }
   return adjusted;

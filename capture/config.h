@@ -14,24 +14,24 @@ namespace omnipolar::capture {
 enum class TriggerMode { kFreeRun, kSoftware };
 
 struct CaptureConfig {
-  int width = 0;                  // pixels; 0 = the device's default
+  int width = 0;  // pixels; 0 = the device's default
   int height = 0;
-  int offset_x = 0;               // region of interest, pixels from the sensor's top-left
+  int offset_x = 0;  // region of interest, pixels from the sensor's top-left
   int offset_y = 0;
   PixelFormat pixel_format = PixelFormat::kMono8;
-  double frame_rate_hz = 0.0;     // 0 = as fast as the device goes
+  double frame_rate_hz = 0.0;         // 0 = as fast as the device goes
   std::optional<double> exposure_us;  // unset = the device's automatic or current exposure
   std::optional<double> gain_db;
   TriggerMode trigger = TriggerMode::kFreeRun;
-  int buffer_count = 8;           // frames queued between the device and the reader
+  int buffer_count = 8;  // frames queued between the device and the reader
 };
 
 enum class ConfigValidity { kValid, kAdjusted, kInvalid };
 
 struct Negotiation {
   ConfigValidity validity = ConfigValidity::kValid;
-  CaptureConfig config;               // what the backend will do (for kInvalid: unspecified)
-  std::vector<std::string> notes;     // one line per adjustment or reason
+  CaptureConfig config;            // what the backend will do (for kInvalid: unspecified)
+  std::vector<std::string> notes;  // one line per adjustment or reason
 };
 
 const char* ConfigValidityName(ConfigValidity validity);

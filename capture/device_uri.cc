@@ -26,7 +26,8 @@ Result<DeviceUri> ParseDeviceUri(const std::string& text) {
   if (sep == std::string::npos || sep == 0) {
     return Status(ErrorCode::kInvalidArgument,
                   "device URI must look like scheme://target (sim://, aravis://<id-or-ip>, "
-                  "v4l2:///dev/videoN, libcamera://<id>, replay://<folder>), got '" + text + "'");
+                  "v4l2:///dev/videoN, libcamera://<id>, replay://<folder>), got '" +
+                      text + "'");
   }
   DeviceUri uri;
   uri.text = text;

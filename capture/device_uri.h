@@ -11,9 +11,9 @@ namespace omnipolar::capture {
 
 struct DeviceUri {
   std::string scheme;
-  std::string target;                        // what follows "://", before any '?'
-  std::map<std::string, std::string> params; // the query, decoded
-  std::string text;                          // as given
+  std::string target;                         // what follows "://", before any '?'
+  std::map<std::string, std::string> params;  // the query, decoded
+  std::string text;                           // as given
 };
 
 Result<DeviceUri> ParseDeviceUri(const std::string& text);

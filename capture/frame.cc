@@ -6,17 +6,21 @@ namespace omnipolar::capture {
 
 std::string_view PixelFormatName(PixelFormat format) {
   switch (format) {
-    case PixelFormat::kMono8: return "Mono8";
-    case PixelFormat::kMono16: return "Mono16";
-    case PixelFormat::kRGB8: return "RGB8";
-    case PixelFormat::kBayerRG8: return "BayerRG8";
+    case PixelFormat::kMono8:
+      return "Mono8";
+    case PixelFormat::kMono16:
+      return "Mono16";
+    case PixelFormat::kRGB8:
+      return "RGB8";
+    case PixelFormat::kBayerRG8:
+      return "BayerRG8";
   }
   return "Mono8";
 }
 
 std::optional<PixelFormat> ParsePixelFormat(std::string_view name) {
-  for (PixelFormat f : {PixelFormat::kMono8, PixelFormat::kMono16, PixelFormat::kRGB8,
-                        PixelFormat::kBayerRG8}) {
+  for (PixelFormat f :
+       {PixelFormat::kMono8, PixelFormat::kMono16, PixelFormat::kRGB8, PixelFormat::kBayerRG8}) {
     if (PixelFormatName(f) == name) return f;
   }
   return std::nullopt;
@@ -24,9 +28,12 @@ std::optional<PixelFormat> ParsePixelFormat(std::string_view name) {
 
 int BytesPerPixel(PixelFormat format) {
   switch (format) {
-    case PixelFormat::kMono16: return 2;
-    case PixelFormat::kRGB8: return 3;
-    default: return 1;
+    case PixelFormat::kMono16:
+      return 2;
+    case PixelFormat::kRGB8:
+      return 3;
+    default:
+      return 1;
   }
 }
 

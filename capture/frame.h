@@ -25,13 +25,13 @@ struct Frame {
   int width = 0;
   int height = 0;
   PixelFormat format = PixelFormat::kMono8;
-  std::size_t stride_bytes = 0;       // bytes from one row to the next
-  std::int64_t timestamp_ns = 0;      // CLOCK_MONOTONIC, when the device stamped the frame
-                                      // (the start or end of readout, as the driver does)
-  std::uint64_t sequence = 0;         // per stream, from 0; gaps mean dropped frames
+  std::size_t stride_bytes = 0;   // bytes from one row to the next
+  std::int64_t timestamp_ns = 0;  // CLOCK_MONOTONIC, when the device stamped the frame
+                                  // (the start or end of readout, as the driver does)
+  std::uint64_t sequence = 0;     // per stream, from 0; gaps mean dropped frames
   std::string device_id;
-  bool complete = true;               // false: lost data; such frames are never "good"
-  double exposure_us = 0.0;           // as applied for this frame, 0 when unknown
+  bool complete = true;      // false: lost data; such frames are never "good"
+  double exposure_us = 0.0;  // as applied for this frame, 0 when unknown
   double gain_db = 0.0;
   // Owner of the pixels; `data` points into it. Shared so that a numpy view can keep it alive.
   std::shared_ptr<std::vector<std::uint8_t>> buffer;

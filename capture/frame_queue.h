@@ -46,9 +46,8 @@ class FrameQueue {
 
   Result<Frame> Pop(int timeout_ms) {
     std::unique_lock lock(mutex_);
-    const bool ready = ready_.wait_for(lock, std::chrono::milliseconds(timeout_ms), [&] {
-      return !queue_.empty() || failure_.has_value();
-    });
+    const bool ready = ready_.wait_for(lock, std::chrono::milliseconds(timeout_ms),
+                                       [&] { return !queue_.empty() || failure_.has_value(); });
     if (!queue_.empty()) {
       Frame frame = std::move(queue_.front());
       queue_.pop_front();
@@ -56,8 +55,7 @@ class FrameQueue {
     }
     if (failure_) return *failure_;
     (void)ready;
-    return Status(ErrorCode::kTimeout,
-                  "no frame within " + std::to_string(timeout_ms) + " ms");
+    return Status(ErrorCode::kTimeout, "no frame within " + std::to_string(timeout_ms) + " ms");
   }
 
   void Clear() {

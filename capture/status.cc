@@ -4,14 +4,22 @@ namespace omnipolar::capture {
 
 const char* ErrorCodeName(ErrorCode code) {
   switch (code) {
-    case ErrorCode::kOk: return "ok";
-    case ErrorCode::kInvalidArgument: return "invalid argument";
-    case ErrorCode::kWrongState: return "wrong state";
-    case ErrorCode::kNotFound: return "not found";
-    case ErrorCode::kTimeout: return "timeout";
-    case ErrorCode::kDeviceLost: return "device lost";
-    case ErrorCode::kIoError: return "I/O error";
-    case ErrorCode::kUnsupported: return "unsupported";
+    case ErrorCode::kOk:
+      return "ok";
+    case ErrorCode::kInvalidArgument:
+      return "invalid argument";
+    case ErrorCode::kWrongState:
+      return "wrong state";
+    case ErrorCode::kNotFound:
+      return "not found";
+    case ErrorCode::kTimeout:
+      return "timeout";
+    case ErrorCode::kDeviceLost:
+      return "device lost";
+    case ErrorCode::kIoError:
+      return "I/O error";
+    case ErrorCode::kUnsupported:
+      return "unsupported";
   }
   return "unknown";
 }

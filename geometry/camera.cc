@@ -32,9 +32,8 @@ void CheckRotation(const Eigen::Matrix3d& R, const char* what) {
   const double det = R.determinant();
   if (off > kRotationTolerance || !(det > 0.0)) {
     std::ostringstream out;
-    out << what << " must be a rotation (R^T R = I to " << kRotationTolerance
-        << ", det = +1), got " << FormatMatrix(R) << " with |R^T R - I| = " << off
-        << " and det = " << det;
+    out << what << " must be a rotation (R^T R = I to " << kRotationTolerance << ", det = +1), got "
+        << FormatMatrix(R) << " with |R^T R - I| = " << off << " and det = " << det;
     ThrowInvalid(out.str());
   }
 }
@@ -139,27 +138,23 @@ Eigen::Matrix<double, Eigen::Dynamic, kOut, Eigen::RowMajor> MapRows(const In& i
 }  // namespace
 
 RowMatrixX2d Camera::Project(const Eigen::Ref<const RowMatrixX3d>& X) const {
-  return MapRows<2>(X, [this](const Eigen::Vector3d& x, Eigen::Vector2d* u) {
-    return Project(x, u);
-  });
+  return MapRows<2>(X,
+                    [this](const Eigen::Vector3d& x, Eigen::Vector2d* u) { return Project(x, u); });
 }
 
 RowMatrixX3d Camera::MirrorPoint(const Eigen::Ref<const RowMatrixX3d>& X) const {
-  return MapRows<3>(X, [this](const Eigen::Vector3d& x, Eigen::Vector3d* m) {
-    return MirrorPoint(x, m);
-  });
+  return MapRows<3>(
+      X, [this](const Eigen::Vector3d& x, Eigen::Vector3d* m) { return MirrorPoint(x, m); });
 }
 
 RowMatrixX3d Camera::Backproject(const Eigen::Ref<const RowMatrixX2d>& u) const {
-  return MapRows<3>(u, [this](const Eigen::Vector2d& p, Eigen::Vector3d* m) {
-    return Backproject(p, m);
-  });
+  return MapRows<3>(
+      u, [this](const Eigen::Vector2d& p, Eigen::Vector3d* m) { return Backproject(p, m); });
 }
 
 RowMatrixX3d Camera::Bearing(const Eigen::Ref<const RowMatrixX2d>& u) const {
-  return MapRows<3>(u, [this](const Eigen::Vector2d& p, Eigen::Vector3d* d) {
-    return Bearing(p, d);
-  });
+  return MapRows<3>(u,
+                    [this](const Eigen::Vector2d& p, Eigen::Vector3d* d) { return Bearing(p, d); });
 }
 
 RowMatrixX2d Camera::RimPixels(int samples) const {
@@ -233,8 +228,10 @@ ParabolicCamera::ParabolicCamera(double b, const Eigen::Matrix3d& K, const Eigen
   const double tilt = std::max(Rc.row(2).head<2>().cwiseAbs().maxCoeff(),
                                Rc.col(2).head<2>().cwiseAbs().maxCoeff());
   if (tilt > 1e-9) {
-    ThrowInvalid("ParabolicCamera Rc must be a rotation about the mirror axis z (an orthographic "
-                 "camera along the axis), got " + FormatMatrix(Rc));
+    ThrowInvalid(
+        "ParabolicCamera Rc must be a rotation about the mirror axis z (an orthographic "
+        "camera along the axis), got " +
+        FormatMatrix(Rc));
   }
 }
 

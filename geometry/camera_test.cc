@@ -30,8 +30,7 @@ TYPED_TEST(CameraModelTest, SceneToPixelToBearingRoundTripOverWholeSphere) {
   std::normal_distribution<double> normal;
   int imaged = 0, beyond_90_deg = 0;
   for (int i = 0; i < 20000; ++i) {
-    const Eigen::Vector3d d =
-        Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
+    const Eigen::Vector3d d = Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
     Eigen::Vector2d u;
     if (!cam.Project(2000.0 * d, &u)) continue;
     ++imaged;
@@ -115,7 +114,8 @@ TEST(HyperbolicCamera, BlindAboveTheAsymptoteAndOutsideTheRim) {
   EXPECT_FALSE(cam.Project(Eigen::Vector3d(0.1, 0.0, 1.0), &u));
   // Mirror point on the sheet but beyond the 30 mm rim: elevation just below the asymptote.
   const double asymptote = std::asin(28.1 / std::hypot(28.1, 23.4));
-  EXPECT_FALSE(cam.Project(Eigen::Vector3d(std::cos(asymptote - 1e-3), 0, std::sin(asymptote - 1e-3)), &u));
+  EXPECT_FALSE(
+      cam.Project(Eigen::Vector3d(std::cos(asymptote - 1e-3), 0, std::sin(asymptote - 1e-3)), &u));
   // The mirror's vertex, straight below F, is at z = a - e.
   Eigen::Vector3d m;
   ASSERT_TRUE(cam.MirrorPoint(Eigen::Vector3d(0, 0, -5.0), &m));

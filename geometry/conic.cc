@@ -76,11 +76,16 @@ Balanced Balance(const Eigen::Matrix3d& A) {
 
 std::string_view ConicKindName(ConicKind kind) {
   switch (kind) {
-    case ConicKind::kEllipse: return "ellipse";
-    case ConicKind::kHyperbola: return "hyperbola";
-    case ConicKind::kParabola: return "parabola";
-    case ConicKind::kLine: return "line";
-    case ConicKind::kEmpty: break;
+    case ConicKind::kEllipse:
+      return "ellipse";
+    case ConicKind::kHyperbola:
+      return "hyperbola";
+    case ConicKind::kParabola:
+      return "parabola";
+    case ConicKind::kLine:
+      return "line";
+    case ConicKind::kEmpty:
+      break;
   }
   return "empty";
 }

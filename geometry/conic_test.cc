@@ -31,15 +31,14 @@ TEST(ClassifyConic, EveryKindAtEveryScaleAndPlace) {
     const char* kind;
   };
   const Case cases[] = {
-      {Conic(1, 0, 1, 0, 0, -1), "ellipse"},          // unit circle
-      {Conic(1, 0, 1e-4, 0, 0, -1), "ellipse"},       // axes 1 and 100
-      {Conic(1, 0, -1, 0, 0, -1), "hyperbola"},
-      {Conic(1, 0, 0, 0, -1, 0), "parabola"},         // v = u^2
-      {Conic(1, 0, 0, 0, 0, 0), "line"},              // double line u = 0
-      {Conic(1, 0, -1, 0, 0, 0), "line"},             // line pair u = +-v
-      {Conic(0, 0, 0, 1, 2, -3), "line"},             // one line (with the line at infinity)
-      {Conic(1, 0, 1, 0, 0, 0), "empty"},             // a single real point
-      {Conic(1, 0, 1, 0, 0, 1), "empty"},             // imaginary ellipse
+      {Conic(1, 0, 1, 0, 0, -1), "ellipse"},     // unit circle
+      {Conic(1, 0, 1e-4, 0, 0, -1), "ellipse"},  // axes 1 and 100
+      {Conic(1, 0, -1, 0, 0, -1), "hyperbola"}, {Conic(1, 0, 0, 0, -1, 0), "parabola"},  // v = u^2
+      {Conic(1, 0, 0, 0, 0, 0), "line"},   // double line u = 0
+      {Conic(1, 0, -1, 0, 0, 0), "line"},  // line pair u = +-v
+      {Conic(0, 0, 0, 1, 2, -3), "line"},  // one line (with the line at infinity)
+      {Conic(1, 0, 1, 0, 0, 0), "empty"},  // a single real point
+      {Conic(1, 0, 1, 0, 0, 1), "empty"},  // imaginary ellipse
   };
   for (const Case& c : cases) {
     for (double s : {1e-2, 1.0, 1e3}) {

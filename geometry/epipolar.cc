@@ -28,8 +28,8 @@ Conic6 Distinct(const Eigen::Matrix3d& A) {
 
 // Writes the conic with unit Frobenius norm, row-major; NaN when it vanishes.
 inline void StoreNormalised(const double* c, double* out) {
-  const double norm2 = c[0] * c[0] + c[1] * c[1] + c[2] * c[2] +
-                       2.0 * (c[3] * c[3] + c[4] * c[4] + c[5] * c[5]);
+  const double norm2 =
+      c[0] * c[0] + c[1] * c[1] + c[2] * c[2] + 2.0 * (c[3] * c[3] + c[4] * c[4] + c[5] * c[5]);
   const double s = norm2 > 0.0 ? 1.0 / std::sqrt(norm2) : kNaN;
   out[0] = s * c[0], out[1] = s * c[3], out[2] = s * c[4];
   out[3] = s * c[3], out[4] = s * c[1], out[5] = s * c[5];
@@ -40,9 +40,8 @@ void StoreNaN(double* out) { std::fill(out, out + 9, kNaN); }
 
 // The loop over pixels with cam1's model known at compile time.
 template <typename Model>
-void ConicsFor(
-    const Eigen::Matrix3d& E, const Eigen::Ref<const RowMatrixX2d>& u1, const Camera& cam1,
-    const PlaneConicMap& map, double* out) {
+void ConicsFor(const Eigen::Matrix3d& E, const Eigen::Ref<const RowMatrixX2d>& u1,
+               const Camera& cam1, const PlaneConicMap& map, double* out) {
   const Eigen::Matrix3d& H = cam1.RayFromPixelMatrix();
   const double* p = cam1.mirror_params().data();
   const double rim2 = cam1.rim_radius() * cam1.rim_radius();
@@ -153,9 +152,7 @@ void EpipolarConics(const Eigen::Matrix3d& E, const Eigen::Ref<const RowMatrixX2
                     const Camera& cam1, const Camera& cam2, double* out) {
   CheckEssentialArgument(E);
   const PlaneConicMap map(cam2);
-  VisitModel(cam1.model(), [&](auto model) {
-    ConicsFor<decltype(model)>(E, u1, cam1, map, out);
-  });
+  VisitModel(cam1.model(), [&](auto model) { ConicsFor<decltype(model)>(E, u1, cam1, map, out); });
 }
 
 ConicRows EpipolarConics(const Eigen::Matrix3d& E, const Eigen::Ref<const RowMatrixX2d>& u1,

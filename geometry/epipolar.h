@@ -37,8 +37,8 @@ Eigen::Matrix3d EpipolarConic(const Eigen::Matrix3d& E, const Eigen::Vector2d& u
 // Batched: row i holds conic i row-major (9 values); `out` has room for u1.rows() * 9 values.
 void EpipolarConics(const Eigen::Matrix3d& E, const Eigen::Ref<const RowMatrixX2d>& u1,
                     const Camera& cam1, const Camera& cam2, double* out);
-ConicRows EpipolarConics(const Eigen::Matrix3d& E, const Eigen::Ref<const RowMatrixX2d>& u1, const Camera& cam1,
-                         const Camera& cam2);
+ConicRows EpipolarConics(const Eigen::Matrix3d& E, const Eigen::Ref<const RowMatrixX2d>& u1,
+                         const Camera& cam1, const Camera& cam2);
 
 // The two epipoles of each image: rows are the images of the directions +d and -d, where d is
 // the null vector of E for that image (right: t, for image 1; left: R t, for image 2) with its

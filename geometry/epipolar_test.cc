@@ -192,13 +192,13 @@ double FocalPlaneDiscriminant(const Camera& cam, const Eigen::Vector3d& n) {
   Eigen::Matrix<double, 2, 3> planes;
   planes << n.transpose(), axis.transpose();
   const Eigen::Vector2d offsets(0.0, axis.dot(F_prime));
-  const Eigen::Vector3d P0 =
-      planes.transpose() * (planes * planes.transpose()).inverse() * offsets;
+  const Eigen::Vector3d P0 = planes.transpose() * (planes * planes.transpose()).inverse() * offsets;
   const Eigen::Vector3d d = n.cross(axis).normalized() * 50.0;  // mm, the mirror's scale
   const double f0 = quadric(P0), fp = quadric(P0 + d), fm = quadric(P0 - d);
   const double c2 = 0.5 * (fp + fm) - f0, c1 = 0.5 * (fp - fm);
   // Normalised by the size of the terms f0 is made of, so that it does not saturate.
-  const double f0_terms = std::pow(P0.z() + e, 2) / (a * a) + P0.head<2>().squaredNorm() / (b * b) + 1;
+  const double f0_terms =
+      std::pow(P0.z() + e, 2) / (a * a) + P0.head<2>().squaredNorm() / (b * b) + 1;
   return (c1 * c1 - 4 * c2 * f0) / (c1 * c1 + 4 * std::abs(c2) * f0_terms);
 }
 

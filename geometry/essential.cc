@@ -30,8 +30,9 @@ constexpr int kMaxIterations = 40;
 
 [[noreturn]] void ThrowBadPair(Eigen::Index i, const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   std::ostringstream out;
-  out << "point pair " << i << " must be finite and non-zero, got x1 = "
-      << FormatMatrix(a.transpose()) << ", x2 = " << FormatMatrix(b.transpose());
+  out << "point pair " << i
+      << " must be finite and non-zero, got x1 = " << FormatMatrix(a.transpose())
+      << ", x2 = " << FormatMatrix(b.transpose());
   ThrowInvalid(out.str());
 }
 
@@ -45,9 +46,10 @@ using Lanes = double __attribute__((vector_size(32)));
 
 // Adds the pairs [0, count) to sums (6 x 6, row-major); false when a pair is not finite or zero.
 template <int kBlock>
-inline __attribute__((always_inline)) bool AccumulateBlocks(
-    const double* x1, Eigen::Index stride1, const double* x2, Eigen::Index stride2,
-    const double* weights, Eigen::Index count, double* sums) {
+inline __attribute__((always_inline)) bool AccumulateBlocks(const double* x1, Eigen::Index stride1,
+                                                            const double* x2, Eigen::Index stride2,
+                                                            const double* weights,
+                                                            Eigen::Index count, double* sums) {
   bool finite = true;
   for (Eigen::Index first = 0; first < count; first += kBlock) {
     const int rows = static_cast<int>(std::min<Eigen::Index>(kBlock, count - first));
@@ -56,9 +58,9 @@ inline __attribute__((always_inline)) bool AccumulateBlocks(
       const double* a = x1 + (first + j) * stride1;
       const double* b = x2 + (first + j) * stride2;
       const double row_weight = weights ? weights[first + j] : 1.0;
-      const double w = row_weight * row_weight /
-                       ((a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) *
-                        (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]));
+      const double w =
+          row_weight * row_weight /
+          ((a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) * (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]));
       finite &= std::isfinite(w) && std::isfinite(a[0] + a[1] + a[2] + b[0] + b[1] + b[2]);
       for (int k = 0; k < 6; ++k) {
         beta[k][j] = w * b[kSym[k][0]] * b[kSym[k][1]];
@@ -76,7 +78,8 @@ inline __attribute__((always_inline)) bool AccumulateBlocks(
           acc[l] += bk * al;
         }
       }
-      for (int l = 0; l < 6; ++l) sums[6 * k + l] += (acc[l][0] + acc[l][1]) + (acc[l][2] + acc[l][3]);
+      for (int l = 0; l < 6; ++l)
+        sums[6 * k + l] += (acc[l][0] + acc[l][1]) + (acc[l][2] + acc[l][3]);
     }
   }
   return finite;
@@ -103,9 +106,8 @@ Matrix9d NormalEquations(const Eigen::Ref<const RowMatrixX3d>& x1,
                          const Eigen::Ref<const RowMatrixX3d>& x2, const double* weights) {
   static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   double sums[36] = {};
-  const bool finite =
-      (avx2 ? AccumulateAvx2 : AccumulateBaseline)(x1.data(), x1.outerStride(), x2.data(),
-                                                   x2.outerStride(), weights, x1.rows(), sums);
+  const bool finite = (avx2 ? AccumulateAvx2 : AccumulateBaseline)(
+      x1.data(), x1.outerStride(), x2.data(), x2.outerStride(), weights, x1.rows(), sums);
   if (!finite) {
     for (Eigen::Index i = 0; i < x1.rows(); ++i) {
       const Eigen::Vector3d a = x1.row(i).transpose(), b = x2.row(i).transpose();
@@ -168,8 +170,10 @@ Eigen::Matrix3d EssentialFromMotion(const Eigen::Matrix3d& R, const Eigen::Vecto
   CheckRotation(R, "R");
   CheckFinite(t, "t");
   if (!(t.norm() > 0.0)) {
-    ThrowInvalid("t must be non-zero: with no translation between the cameras there is no "
-                 "epipolar geometry, got t = " + FormatMatrix(t.transpose()));
+    ThrowInvalid(
+        "t must be non-zero: with no translation between the cameras there is no "
+        "epipolar geometry, got t = " +
+        FormatMatrix(t.transpose()));
   }
   return R * Skew(t);
 }
@@ -199,7 +203,8 @@ Eigen::Matrix3d ProjectToEssential(const Eigen::Matrix3d& F) {
   return (Q.col(0) * v1.transpose() + Q.col(1) * v2.transpose()) / std::sqrt(2.0);
 }
 
-Eigen::Matrix3d EstimateEssential(const Eigen::Ref<const RowMatrixX3d>& x1, const Eigen::Ref<const RowMatrixX3d>& x2) {
+Eigen::Matrix3d EstimateEssential(const Eigen::Ref<const RowMatrixX3d>& x1,
+                                  const Eigen::Ref<const RowMatrixX3d>& x2) {
   if (x1.rows() != x2.rows()) {
     std::ostringstream out;
     out << "x1 and x2 must have the same number of points, got " << x1.rows() << " and "
@@ -213,8 +218,9 @@ Eigen::Matrix3d EstimateEssential(const Eigen::Ref<const RowMatrixX3d>& x1, cons
   }
   const std::optional<Eigen::Matrix3d> E = TryEstimateEssential(x1, x2);
   if (!E) {
-    ThrowInvalid("the correspondences fit more than one essential matrix: the baseline is zero "
-                 "(a pure rotation, no epipolar geometry) or the points are degenerate");
+    ThrowInvalid(
+        "the correspondences fit more than one essential matrix: the baseline is zero "
+        "(a pure rotation, no epipolar geometry) or the points are degenerate");
   }
   return *E;
 }

@@ -27,7 +27,8 @@ Eigen::Matrix3d EssentialFromMotion(const Eigen::Matrix3d& R, const Eigen::Vecto
 // Throws std::invalid_argument on < 8 pairs, mismatched counts, non-finite or zero rows.
 // Also throws when the pairs fit a whole family of matrices (zero baseline: a pure rotation, or
 // another exact degeneracy); subtler degeneracies are for the robust estimator's consensus.
-Eigen::Matrix3d EstimateEssential(const Eigen::Ref<const RowMatrixX3d>& x1, const Eigen::Ref<const RowMatrixX3d>& x2);
+Eigen::Matrix3d EstimateEssential(const Eigen::Ref<const RowMatrixX3d>& x1,
+                                  const Eigen::Ref<const RowMatrixX3d>& x2);
 
 // The same estimate for callers that have checked their input (>= 8 finite, non-zero pairs of
 // equal count), such as a RANSAC loop: none for a degenerate sample, instead of throwing.

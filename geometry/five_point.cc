@@ -38,9 +38,7 @@ constexpr Exponents kCubic[20] = {{3, 0, 0}, {0, 3, 0}, {2, 1, 0}, {1, 2, 0}, {2
 constexpr int kPairs[10][2] = {{0, 0}, {0, 1}, {0, 2}, {0, 3}, {1, 1},
                                {1, 2}, {1, 3}, {2, 2}, {2, 3}, {3, 3}};
 
-constexpr Exponents OfVariable(int a) {
-  return {a == 0, a == 1, a == 2};
-}
+constexpr Exponents OfVariable(int a) { return {a == 0, a == 1, a == 2}; }
 
 // Where (pair q) * v_c lands among the cubic monomials: index 4 q + c.
 struct CubicIndex {
@@ -50,8 +48,7 @@ constexpr CubicIndex MakeCubicIndex() {
   CubicIndex table{};
   for (int q = 0; q < 10; ++q) {
     for (int c = 0; c < 4; ++c) {
-      const Exponents a = OfVariable(kPairs[q][0]), b = OfVariable(kPairs[q][1]),
-                      d = OfVariable(c);
+      const Exponents a = OfVariable(kPairs[q][0]), b = OfVariable(kPairs[q][1]), d = OfVariable(c);
       const Exponents sum{a.x + b.x + d.x, a.y + b.y + d.y, a.z + b.z + d.z};
       table.of[4 * q + c] = -1;
       for (int m = 0; m < 20; ++m) {
@@ -67,8 +64,8 @@ constexpr CubicIndex kCubicIndex = MakeCubicIndex();
 
 using Linear = std::array<double, 4>;
 using Quadratic = std::array<double, 10>;
-using Square = std::array<double, 16>;      // v_a v_b over all (a, b), before folding
-using PseudoCubic = std::array<double, 40>; // (pair q) * v_c, before collapsing
+using Square = std::array<double, 16>;       // v_a v_b over all (a, b), before folding
+using PseudoCubic = std::array<double, 40>;  // (pair q) * v_c, before collapsing
 
 void AddOuter(const Linear& a, const Linear& b, double s, Square* S) {
   for (int i = 0; i < 4; ++i) {
@@ -151,8 +148,9 @@ void Monomials(const Eigen::Vector3d& p, Eigen::Matrix<double, 20, 4>* m) {
 
 // The 10 cubics and their Jacobian at (x, y, z): C [m, dm/dx, dm/dy, dm/dz].
 // Only the first column (the cubics) unless `jacobian`.
-Eigen::Matrix<double, 10, 4> CubicsAndJacobian(const Eigen::Matrix<double, 10, 20, Eigen::RowMajor>& C,
-                                               const Eigen::Vector3d& p, bool jacobian = true) {
+Eigen::Matrix<double, 10, 4> CubicsAndJacobian(
+    const Eigen::Matrix<double, 10, 20, Eigen::RowMajor>& C, const Eigen::Vector3d& p,
+    bool jacobian = true) {
   Eigen::Matrix<double, 20, 4> m;
   Monomials(p, &m);
   Eigen::Matrix<double, 10, 4> out = Eigen::Matrix<double, 10, 4>::Zero();
@@ -246,7 +244,8 @@ bool NullSpace(Eigen::Matrix<double, 9, 5> At, Eigen::Matrix<double, 9, 4>* null
 // ---- Univariate polynomials in z, coefficients in ascending powers.
 
 template <size_t N, size_t M>
-std::array<double, N + M - 1> Times(const std::array<double, N>& a, const std::array<double, M>& b) {
+std::array<double, N + M - 1> Times(const std::array<double, N>& a,
+                                    const std::array<double, M>& b) {
   std::array<double, N + M - 1> c = {};
   for (size_t i = 0; i < N; ++i) {
     for (size_t j = 0; j < M; ++j) c[i + j] += a[i] * b[j];
@@ -403,8 +402,10 @@ class SturmRoots {
       double f = p[n], df = 0.0;
       for (int i = n - 1; i >= 0; --i) df = df * x + f, f = f * x + p[i];
       if (f == 0.0) return x;
-      if ((f > 0.0) == (f_lo > 0.0)) lo = x;
-      else hi = x;
+      if ((f > 0.0) == (f_lo > 0.0))
+        lo = x;
+      else
+        hi = x;
       double next = x - f / df;
       if (!(next > lo && next < hi)) next = 0.5 * (lo + hi);
       const bool converged = std::abs(next - x) <= 1e-15 * (1.0 + std::abs(x));
@@ -459,8 +460,8 @@ FivePointSolutions SolveFivePoint(const FivePointRows& x1, const FivePointRows& 
     }
     // (x, y, 1) is M's null vector: the largest cross product of two of its rows.
     Eigen::Vector3d v = M.row(0).cross(M.row(1));
-    for (const Eigen::Vector3d& c : {Eigen::Vector3d(M.row(0).cross(M.row(2))),
-                                     Eigen::Vector3d(M.row(1).cross(M.row(2)))}) {
+    for (const Eigen::Vector3d& c :
+         {Eigen::Vector3d(M.row(0).cross(M.row(2))), Eigen::Vector3d(M.row(1).cross(M.row(2)))}) {
       if (c.squaredNorm() > v.squaredNorm()) v = c;
     }
     if (!(std::abs(v(2)) > 1e-14 * v.norm())) continue;
@@ -486,8 +487,9 @@ std::vector<Eigen::Matrix3d> FivePointEssentials(const Eigen::Ref<const RowMatri
     const Eigen::Vector3d a = x1.row(i).transpose(), b = x2.row(i).transpose();
     if (!(a.allFinite() && b.allFinite() && a.norm() > 0.0 && b.norm() > 0.0)) {
       std::ostringstream out;
-      out << "point pair " << i << " must be finite and non-zero, got x1 = "
-          << FormatMatrix(a.transpose()) << ", x2 = " << FormatMatrix(b.transpose());
+      out << "point pair " << i
+          << " must be finite and non-zero, got x1 = " << FormatMatrix(a.transpose())
+          << ", x2 = " << FormatMatrix(b.transpose());
       ThrowInvalid(out.str());
     }
   }

@@ -88,10 +88,11 @@ TEST(SolveFivePoint, FindsTheTrueEssentialForRaysOnTheWholeSphere) {
   std::sort(errors.begin(), errors.end());
   const int found = static_cast<int>(
       std::lower_bound(errors.begin(), errors.end(), kEssentialTolerance) - errors.begin());
-  std::printf("five-point, %d random samples: median error %.1e, 99th percentile %.1e, worst %.1e "
-              "(trial %d), true E found to %.0e in %d\n",
-              kTrials, errors[kTrials / 2], errors[kTrials * 99 / 100], worst, worst_trial,
-              kEssentialTolerance, found);
+  std::printf(
+      "five-point, %d random samples: median error %.1e, 99th percentile %.1e, worst %.1e "
+      "(trial %d), true E found to %.0e in %d\n",
+      kTrials, errors[kTrials / 2], errors[kTrials * 99 / 100], worst, worst_trial,
+      kEssentialTolerance, found);
   // The rays really cover both hemispheres.
   EXPECT_GT(behind, 0.4 * 2 * 5 * kTrials);
   EXPECT_LT(errors[kTrials * 99 / 100], kEssentialTolerance) << "seed " << seed;

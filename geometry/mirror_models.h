@@ -16,6 +16,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <cmath>
 #include <string_view>
 
@@ -302,12 +303,23 @@ Eigen::Matrix3d PerspectivePlaneConic(const double* p, const Eigen::Vector3d& n)
 template <typename F>
 decltype(auto) VisitModel(ModelId id, F&& f) {
   switch (id) {
-    case ModelId::kHyperbolic: return f(HyperbolicModel{});
-    case ModelId::kElliptic: return f(EllipticModel{});
-    case ModelId::kParabolic: return f(ParabolicModel{});
-    case ModelId::kUnified: break;
+    case ModelId::kHyperbolic:
+      return f(HyperbolicModel{});
+    case ModelId::kElliptic:
+      return f(EllipticModel{});
+    case ModelId::kParabolic:
+      return f(ParabolicModel{});
+    case ModelId::kUnified:
+      break;
   }
   return f(UnifiedModel{});
+}
+
+// Every model, in ModelId order, and its name: what the bindings list as the camera models.
+inline constexpr std::array<ModelId, 4> kModelIds = {ModelId::kHyperbolic, ModelId::kElliptic,
+                                                     ModelId::kParabolic, ModelId::kUnified};
+inline std::string_view ModelName(ModelId id) {
+  return VisitModel(id, [](auto model) { return decltype(model)::kName; });
 }
 
 }  // namespace omnipolar

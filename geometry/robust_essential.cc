@@ -200,8 +200,8 @@ void RansacOptions::Check() const {
   else if (!(confidence > 0.0 && confidence < 1.0))
     out << "confidence must be in (0, 1), got " << confidence;
   else if (min_iterations < 1 || max_iterations < min_iterations)
-    out << "iterations must satisfy 1 <= min_iterations <= max_iterations, got "
-        << min_iterations << " and " << max_iterations;
+    out << "iterations must satisfy 1 <= min_iterations <= max_iterations, got " << min_iterations
+        << " and " << max_iterations;
   else if (local_iterations < 0)
     out << "local_iterations must be >= 0, got " << local_iterations;
   if (!out.str().empty()) ThrowInvalid(out.str());
@@ -317,8 +317,8 @@ std::optional<RobustEssential> EstimateEssentialRansac(const Eigen::Ref<const Ro
         in.swap(refined_in);
       }
       best = E, best_cost = cost, best_inliers = inliers;
-      needed = IterationsNeeded(static_cast<double>(inliers) / n, options.confidence,
-                                sample_size, kept);
+      needed =
+          IterationsNeeded(static_cast<double>(inliers) / n, options.confidence, sample_size, kept);
     }
   }
   if (!best || best_inliers < kMinPairs) return std::nullopt;

@@ -37,22 +37,22 @@ struct RansacOptions {
   // The SPRT before the full score. Off: every hypothesis is scored over all pairs (with the
   // early exit once it is worse than the best).
   bool sequential_test = true;
-  double threshold_px = 2.0;    // inlier if both conic distances are below it
-  double confidence = 0.999;    // probability of drawing one all-inlier sample
+  double threshold_px = 2.0;  // inlier if both conic distances are below it
+  double confidence = 0.999;  // probability of drawing one all-inlier sample
   int min_iterations = 20;
   int max_iterations = 10000;
-  int local_iterations = 5;     // TLSQ refinements of each new best model, at most
+  int local_iterations = 5;  // TLSQ refinements of each new best model, at most
   std::uint64_t seed = 0;
-  void Check() const;           // throws std::invalid_argument on an impossible option
+  void Check() const;  // throws std::invalid_argument on an impossible option
 };
 
 struct RobustEssential {
-  Eigen::Matrix3d E;            // unit Frobenius norm
-  Motion motion;                // R and unit t, chosen by the positive-depth vote
-  int depth_votes = 0;          // inliers in front of both cameras under `motion`
+  Eigen::Matrix3d E;    // unit Frobenius norm
+  Motion motion;        // R and unit t, chosen by the positive-depth vote
+  int depth_votes = 0;  // inliers in front of both cameras under `motion`
   std::vector<bool> inliers;
   int num_inliers = 0;
-  Eigen::VectorXd residuals_px; // per pair, the larger conic distance (NaN where not imaged)
+  Eigen::VectorXd residuals_px;  // per pair, the larger conic distance (NaN where not imaged)
   int iterations = 0;            // samples drawn
   int hypotheses = 0;            // E the minimal solver returned over all samples
   int models_scored = 0;         // of those, the ones that passed the SPRT (all, without it)

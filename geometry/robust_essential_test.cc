@@ -19,8 +19,7 @@ double AngleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
 }
 
 double RotationErrorDeg(const Eigen::Matrix3d& A, const Eigen::Matrix3d& B) {
-  return std::acos(std::clamp(((A.transpose() * B).trace() - 1.0) / 2.0, -1.0, 1.0)) * 180.0 /
-         M_PI;
+  return std::acos(std::clamp(((A.transpose() * B).trace() - 1.0) / 2.0, -1.0, 1.0)) * 180.0 / M_PI;
 }
 
 // 40 % outliers and 0.5 px noise, for a pair of equal and a pair of different mirrors.
@@ -130,10 +129,11 @@ TEST(EstimateEssentialRansac, FivePointPathMatchesTheEightPointPathAtHalfOutlier
     // 0.999 confidence at ~50 % inliers: ~220 samples against ~1770.
     EXPECT_LT(iterations[path], iterations[0] / 4);
   }
-  std::printf("8pt / 5pt+SPRT / 5pt: recall %.4f %.4f %.4f, rotation %.4f %.4f %.4f deg, "
-              "samples %d %d %d\n",
-              recall[0], recall[1], recall[2], rotation[0], rotation[1], rotation[2],
-              iterations[0], iterations[1], iterations[2]);
+  std::printf(
+      "8pt / 5pt+SPRT / 5pt: recall %.4f %.4f %.4f, rotation %.4f %.4f %.4f deg, "
+      "samples %d %d %d\n",
+      recall[0], recall[1], recall[2], rotation[0], rotation[1], rotation[2], iterations[0],
+      iterations[1], iterations[2]);
 }
 
 // The SPRT's random visiting order must not depend on how the caller sorts the pairs.
@@ -184,7 +184,8 @@ TEST(EstimateEssentialRansac, SameSeedSameAnswer) {
 
 TEST(EstimateEssentialRansac, RejectsBadInput) {
   const Camera cam = testing::PaperHyperbolic();
-  RowMatrixX2d seven = RowMatrixX2d::Constant(7, 2, 500.0), eight = RowMatrixX2d::Constant(8, 2, 500.0);
+  RowMatrixX2d seven = RowMatrixX2d::Constant(7, 2, 500.0),
+               eight = RowMatrixX2d::Constant(8, 2, 500.0);
   RansacOptions options;
   EXPECT_THROW(EstimateEssentialRansac(seven, seven, cam, cam, options), std::invalid_argument);
   EXPECT_THROW(EstimateEssentialRansac(eight, seven, cam, cam, options), std::invalid_argument);

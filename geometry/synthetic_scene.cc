@@ -45,10 +45,11 @@ bool Noisy(const Camera& cam, const Eigen::Vector2d& u, double sigma, std::mt199
 
 void SceneOptions::Check() const {
   std::ostringstream out;
-  if (num_points < 1) out << "num_points must be >= 1, got " << num_points;
+  if (num_points < 1)
+    out << "num_points must be >= 1, got " << num_points;
   else if (!(min_distance_mm > 0.0) || !(max_distance_mm >= min_distance_mm))
-    out << "distances must satisfy 0 < min_distance_mm <= max_distance_mm, got "
-        << min_distance_mm << " and " << max_distance_mm;
+    out << "distances must satisfy 0 < min_distance_mm <= max_distance_mm, got " << min_distance_mm
+        << " and " << max_distance_mm;
   else if (!(noise_px >= 0.0) || !std::isfinite(noise_px))
     out << "noise_px must be finite and >= 0, got " << noise_px;
   else if (!(outlier_fraction >= 0.0 && outlier_fraction <= 1.0))
@@ -62,16 +63,14 @@ SyntheticScene MakeSyntheticScene(const Camera& cam1, const Camera& cam2, const 
   CheckRotation(motion.R, "R");
   CheckFinite(motion.t, "t");
   std::mt19937_64 rng(options.seed);
-  std::uniform_real_distribution<double> distance(options.min_distance_mm,
-                                                  options.max_distance_mm);
+  std::uniform_real_distribution<double> distance(options.min_distance_mm, options.max_distance_mm);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
 
   std::vector<Eigen::Vector3d> X;
   std::vector<Eigen::Vector2d> u1t, u2t, u1n, u2n;
   std::vector<bool> inlier;
   const long max_draws = static_cast<long>(kDrawsPerPoint) * options.num_points;
-  for (long draw = 0; draw < max_draws && static_cast<int>(X.size()) < options.num_points;
-       ++draw) {
+  for (long draw = 0; draw < max_draws && static_cast<int>(X.size()) < options.num_points; ++draw) {
     const Eigen::Vector3d X1 = distance(rng) * RandomDirection(rng);
     const Eigen::Vector3d X2 = motion.R * (X1 - motion.t);
     Eigen::Vector2d p1, p2, n1, n2;

@@ -14,8 +14,8 @@ struct SceneOptions {
   int num_points = 100;
   double min_distance_mm = 1000.0;  // from camera 1's viewpoint
   double max_distance_mm = 5000.0;
-  double noise_px = 0.0;            // standard deviation of Gaussian noise on every pixel
-  double outlier_fraction = 0.0;    // share of pairs whose u2 is replaced by a random image point
+  double noise_px = 0.0;          // standard deviation of Gaussian noise on every pixel
+  double outlier_fraction = 0.0;  // share of pairs whose u2 is replaced by a random image point
   std::uint64_t seed = 0;
   // The sensor: pixels outside [0, width) x [0, height) are not observed (0 = no bound; the
   // sphere model, for one, images almost the whole sphere onto an unbounded plane).
@@ -25,11 +25,11 @@ struct SceneOptions {
 };
 
 struct SyntheticScene {
-  Motion motion;           // X2 = R (X1 - t)
-  RowMatrixX3d X1;         // scene points in F1 (mm)
-  RowMatrixX2d u1_true;    // exact pixels
+  Motion motion;         // X2 = R (X1 - t)
+  RowMatrixX3d X1;       // scene points in F1 (mm)
+  RowMatrixX2d u1_true;  // exact pixels
   RowMatrixX2d u2_true;
-  RowMatrixX2d u1;         // observed pixels: noise added, outliers in u2
+  RowMatrixX2d u1;  // observed pixels: noise added, outliers in u2
   RowMatrixX2d u2;
   Eigen::Matrix<bool, Eigen::Dynamic, 1> inlier;
 };

@@ -16,10 +16,14 @@ UnifiedCamera TestUnified();         // xi = 0.9
 
 template <typename Model>
 Camera MakeTestCamera() {
-  if constexpr (Model::kId == ModelId::kHyperbolic) return PaperHyperbolic();
-  else if constexpr (Model::kId == ModelId::kElliptic) return TestElliptic();
-  else if constexpr (Model::kId == ModelId::kParabolic) return TestParabolic();
-  else return TestUnified();
+  if constexpr (Model::kId == ModelId::kHyperbolic)
+    return PaperHyperbolic();
+  else if constexpr (Model::kId == ModelId::kElliptic)
+    return TestElliptic();
+  else if constexpr (Model::kId == ModelId::kParabolic)
+    return TestParabolic();
+  else
+    return TestUnified();
 }
 
 Camera TestCamera(ModelId id);

@@ -70,9 +70,8 @@ Features Detect(const cv::Mat& image, const cv::Mat& mask, const FeatureOptions&
       order.push_back(static_cast<int>(i));
     }
   }
-  std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
-    return keypoints[a].response > keypoints[b].response;
-  });
+  std::stable_sort(order.begin(), order.end(),
+                   [&](int a, int b) { return keypoints[a].response > keypoints[b].response; });
   if (static_cast<int>(order.size()) > options.max_features) order.resize(options.max_features);
 
   Features out;
@@ -167,12 +166,13 @@ Correspondences MatchFeatures(const cv::Mat& image1, const cv::Mat& image2, cons
   }
   if (error2) std::rethrow_exception(error2);
 
-  const std::vector<DescriptorMatch> matches = OnePerPixel(
-      MutualRatioMatches(f1.descriptors, f2.descriptors,
-                         options.detector == FeatureOptions::Detector::kSift
-                             ? DescriptorMetric::kEuclidean
-                             : DescriptorMetric::kHamming,
-                         options.ratio), f1.pixels, f2.pixels);
+  const std::vector<DescriptorMatch> matches =
+      OnePerPixel(MutualRatioMatches(f1.descriptors, f2.descriptors,
+                                     options.detector == FeatureOptions::Detector::kSift
+                                         ? DescriptorMetric::kEuclidean
+                                         : DescriptorMetric::kHamming,
+                                     options.ratio),
+                  f1.pixels, f2.pixels);
   Correspondences out;
   out.keypoints1 = static_cast<int>(f1.pixels.size());
   out.keypoints2 = static_cast<int>(f2.pixels.size());

@@ -67,10 +67,10 @@ struct FeatureOptions {
 };
 
 struct Correspondences {
-  RowMatrixX2d u1, u2;  // pixels (full resolution) of the matches, one row each
-  RowMatrixX3d x1, x2;  // their unit bearings in each camera's frame F
+  RowMatrixX2d u1, u2;                  // pixels (full resolution) of the matches, one row each
+  RowMatrixX3d x1, x2;                  // their unit bearings in each camera's frame F
   Eigen::VectorXd descriptor_distance;  // Hamming bits (AKAZE) or Euclidean distance (SIFT)
-  int keypoints1 = 0;   // keypoints found in each annulus (after the max_features cap)
+  int keypoints1 = 0;  // keypoints found in each annulus (after the max_features cap)
   int keypoints2 = 0;
 };
 

@@ -45,10 +45,9 @@ const Pair& RoomPair() {
   static const Pair pair = [] {
     capture::SceneRendererOptions options;
     options.reflection_half_angle_rad = kReflectionRad;
-    capture::SceneRenderer renderer(capture::DefaultSimCamera(), kSide, kSide,
-                                    std::make_shared<const capture::Scene>(
-                                        capture::SceneKind::kRoom, 1),
-                                    options);
+    capture::SceneRenderer renderer(
+        capture::DefaultSimCamera(), kSide, kSide,
+        std::make_shared<const capture::Scene>(capture::SceneKind::kRoom, 1), options);
     Pair p;
     p.motion.R = testing::RotationAbout({0.05, -0.03, 1.0}, 15.0 * M_PI / 180.0).transpose();
     p.motion.t = Eigen::Vector3d(140.0, -40.0, 20.0);
@@ -313,8 +312,8 @@ TEST_P(MatchFeaturesTest, MatchesAgreeWithTheTrueMotion) {
   ASSERT_EQ(c.descriptor_distance.size(), n);
   EXPECT_LE(n, std::min(c.keypoints1, c.keypoints2));
 
-  const cv::Mat mask = AnnulusMask(cam, kSide, kSide, options.reflection_half_angle_rad,
-                                   options.margin_px);
+  const cv::Mat mask =
+      AnnulusMask(cam, kSide, kSide, options.reflection_half_angle_rad, options.margin_px);
   std::set<std::pair<double, double>> seen1, seen2;
   for (Eigen::Index i = 0; i < n; ++i) {
     EXPECT_TRUE(InsideMask(mask, c.u1(i, 0), c.u1(i, 1))) << "u1 " << c.u1.row(i);

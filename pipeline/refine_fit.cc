@@ -1,11 +1,11 @@
 #include "pipeline/refine_fit.h"
 
-#include <ceres/jet.h>
-#include <ceres/sized_cost_function.h>
 #include <ceres/covariance.h>
 #include <ceres/crs_matrix.h>
+#include <ceres/jet.h>
 #include <ceres/loss_function.h>
 #include <ceres/manifold.h>
+#include <ceres/sized_cost_function.h>
 #include <ceres/sphere_manifold.h>
 
 #include <algorithm>
@@ -72,9 +72,9 @@ class SampsonCost final : public ceres::SizedCostFunction<1, 4, 3> {
     residuals[0] = f * inv_root;
     if (jacobians == nullptr) return true;
     const double k = f * inv_root / g;
-    const Eigen::Matrix3d dr_dE = (b2 * b1.transpose()) * inv_root -
-                                  k * (b2 * (o1_.jacobian * p).transpose() +
-                                       (o2_.jacobian * q) * b1.transpose());
+    const Eigen::Matrix3d dr_dE =
+        (b2 * b1.transpose()) * inv_root -
+        k * (b2 * (o1_.jacobian * p).transpose() + (o2_.jacobian * q) * b1.transpose());
     const Eigen::Matrix<double, 1, 9> flat =
         Eigen::Map<const Eigen::Matrix<double, 1, 9, Eigen::RowMajor>>(
             Eigen::Matrix<double, 3, 3, Eigen::RowMajor>(dr_dE).data());
@@ -92,9 +92,12 @@ class SampsonCost final : public ceres::SizedCostFunction<1, 4, 3> {
 // A new loss (owned by the caller, or by the problem it is given to); null for least squares.
 ceres::LossFunction* MakeLoss(const RefineOptions& options) {
   switch (options.loss) {
-    case RefineLoss::kHuber: return new ceres::HuberLoss(options.loss_scale_px);
-    case RefineLoss::kCauchy: return new ceres::CauchyLoss(options.loss_scale_px);
-    case RefineLoss::kNone: break;
+    case RefineLoss::kHuber:
+      return new ceres::HuberLoss(options.loss_scale_px);
+    case RefineLoss::kCauchy:
+      return new ceres::CauchyLoss(options.loss_scale_px);
+    case RefineLoss::kNone:
+      break;
   }
   return nullptr;
 }

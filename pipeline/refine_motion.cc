@@ -18,9 +18,9 @@ namespace {
 constexpr double kUnitTolerance = 1e-6;  // |t| = 1 within this
 constexpr double kMadToSigma = 1.4826;   // sigma = 1.4826 median |r| for a Gaussian r
 
-BearingPairs Observe(
-    const Eigen::Ref<const RowMatrixX2d>& u1, const Eigen::Ref<const RowMatrixX2d>& u2,
-    const Camera& cam1, const Camera& cam2) {
+BearingPairs Observe(const Eigen::Ref<const RowMatrixX2d>& u1,
+                     const Eigen::Ref<const RowMatrixX2d>& u2, const Camera& cam1,
+                     const Camera& cam2) {
   BearingPairs pairs;
   pairs.reserve(u1.rows());
   for (Eigen::Index i = 0; i < u1.rows(); ++i) {
@@ -28,8 +28,8 @@ BearingPairs Observe(
     const auto o2 = ObserveBearing(cam2, u2.row(i).transpose());
     if (!o1 || !o2) {
       std::ostringstream out;
-      out << "pixel " << (o1 ? "u2" : "u1") << "[" << i << "] = "
-          << FormatMatrix((o1 ? u2 : u1).row(i)) << " is not on the mirror of camera "
+      out << "pixel " << (o1 ? "u2" : "u1") << "[" << i
+          << "] = " << FormatMatrix((o1 ? u2 : u1).row(i)) << " is not on the mirror of camera "
           << (o1 ? 2 : 1);
       ThrowInvalid(out.str());
     }
@@ -56,8 +56,8 @@ void CheckInput(const Motion& initial, const Eigen::Ref<const RowMatrixX2d>& u1,
   if (std::abs(initial.t.norm() - 1.0) > kUnitTolerance) {
     std::ostringstream out;
     out.precision(12);
-    out << "t must be a unit vector (|t| = 1 within " << kUnitTolerance << "), got |t| = "
-        << initial.t.norm();
+    out << "t must be a unit vector (|t| = 1 within " << kUnitTolerance
+        << "), got |t| = " << initial.t.norm();
     ThrowInvalid(out.str());
   }
 }
@@ -100,8 +100,8 @@ bool InFront(const std::pair<BearingObservation, BearingObservation>& pair, cons
   const Eigen::Vector2d depth = A.colPivHouseholderQr().solve(m.t);
   if (depth.minCoeff() > 0.0) return true;
   const double parallax_rad = std::atan2(b1.cross(b2_in_1).norm(), b1.dot(b2_in_1));
-  const double noise_rad = noise_px * std::sqrt(pair.first.jacobian.squaredNorm() +
-                                                       pair.second.jacobian.squaredNorm());
+  const double noise_rad =
+      noise_px * std::sqrt(pair.first.jacobian.squaredNorm() + pair.second.jacobian.squaredNorm());
   return parallax_rad < noise_rad;
 }
 

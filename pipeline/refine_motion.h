@@ -35,12 +35,12 @@ enum class RefineLoss {
 
 struct RefineOptions {
   RefineLoss loss = RefineLoss::kNone;
-  double loss_scale_px = 1.0;     // residual (px) where the robust loss leaves the quadratic
+  double loss_scale_px = 1.0;  // residual (px) where the robust loss leaves the quadratic
   // Known pixel noise (standard deviation per coordinate) for the covariance. When absent, it
   // is estimated: sqrt(sum r^2 / (N - 5)) without a loss (the unbiased estimate, N > 5), and
   // 1.4826 * median |r| with a robust loss (insensitive to the outliers the loss is there for).
   std::optional<double> sigma_px;
-  int max_iterations = 50;        // Levenberg-Marquardt iterations, at most
+  int max_iterations = 50;  // Levenberg-Marquardt iterations, at most
   // Inlier selection (off when absent). Given k, the pairs are re-selected after each fit: a
   // pair is kept when its leave-one-out residual is below k sigma (sigma_px, or 1.4826 median
   // |r| of the pairs in the fit), and the motion is refitted on the kept pairs until the set
@@ -55,32 +55,32 @@ struct RefineOptions {
   // they are the dangerous ones: their parallax is large, so they carry high leverage.
   std::optional<double> inlier_threshold_sigma;
   int max_selection_rounds = 5;
-  void Check() const;             // throws std::invalid_argument on an impossible option
+  void Check() const;  // throws std::invalid_argument on an impossible option
 };
 
 struct RefinedMotion {
-  Motion motion;                          // R and unit t
-  Eigen::Matrix3d E;                      // R [t]x with the unit t (singular values 1, 1, 0)
+  Motion motion;      // R and unit t
+  Eigen::Matrix3d E;  // R [t]x with the unit t (singular values 1, 1, 0)
   // In the coordinates of the header comment; NaN when J^T J is singular (degenerate data).
   Eigen::Matrix<double, 5, 5> covariance;
   Eigen::Matrix<double, 3, 2> translation_basis;  // B, orthonormal columns orthogonal to t
-  double sigma_px = 0.0;                  // the noise the covariance is scaled by
+  double sigma_px = 0.0;                          // the noise the covariance is scaled by
   // Predicted RMS of the rotation angle error, sqrt(trace of the omega block), and of the angle
   // between the estimated and true translation directions, sqrt(trace of the delta block).
   double sigma_rotation_deg = 0.0;
   double sigma_translation_deg = 0.0;
-  Eigen::VectorXd residuals_px;           // signed Sampson error of each pair at the solution
+  Eigen::VectorXd residuals_px;  // signed Sampson error of each pair at the solution
   // Leverage h of each pair in the final fit (0 for pairs outside it): h = w j^T (J^T W J)^-1 j
   // with j the pair's residual gradient on the tangent space and w its robust-loss weight;
   // the leverages of the fitted pairs sum to 5.
   Eigen::VectorXd leverage;
-  std::vector<bool> inliers;              // the pairs in the final fit (all without selection)
+  std::vector<bool> inliers;  // the pairs in the final fit (all without selection)
   int num_inliers = 0;
-  int selection_rounds = 0;               // fits made by the inlier selection (0 without it)
-  double cost = 0.0;                      // Ceres' final cost: 1/2 sum of rho(r^2), px^2
-  int iterations = 0;                     // Levenberg-Marquardt steps taken
-  bool converged = false;                 // a convergence tolerance was met (not the cap)
-  double time_ms = 0.0;                   // wall time of the solve and the covariance
+  int selection_rounds = 0;  // fits made by the inlier selection (0 without it)
+  double cost = 0.0;         // Ceres' final cost: 1/2 sum of rho(r^2), px^2
+  int iterations = 0;        // Levenberg-Marquardt steps taken
+  bool converged = false;    // a convergence tolerance was met (not the cap)
+  double time_ms = 0.0;      // wall time of the solve and the covariance
 };
 
 // Refines `initial` (R a rotation, t of unit norm) over the pairs u1[i] <-> u2[i] (pixels).

@@ -177,8 +177,7 @@ TEST(RefineMotion, RobustLossKeepsItsAnswerWithAFewOutliers) {
     const auto o1 = ObserveBearing(cam, u1.row(i).transpose());
     for (;;) {
       const double a = angle(rng), s = size(rng);
-      const Eigen::RowVector2d moved =
-          u2.row(i) + s * Eigen::RowVector2d(std::cos(a), std::sin(a));
+      const Eigen::RowVector2d moved = u2.row(i) + s * Eigen::RowVector2d(std::cos(a), std::sin(a));
       const auto o2 = ObserveBearing(cam, moved.transpose());
       if (o2 && std::abs(SampsonErrorPx<double>(truth.R, truth.t, *o1, *o2)) > kOutlierPx) {
         u2.row(i) = moved;
@@ -194,8 +193,8 @@ TEST(RefineMotion, RobustLossKeepsItsAnswerWithAFewOutliers) {
   // of the same loss on the clean pairs alone (a robust loss reweights the inliers too).
   const auto shift = [&](RefineLoss loss, RefinedMotion* all) {
     options.loss = loss;
-    const RefinedMotion clean = RefineMotion(start, u1.topRows(kInliers), u2.topRows(kInliers),
-                                             cam, cam, options);
+    const RefinedMotion clean =
+        RefineMotion(start, u1.topRows(kInliers), u2.topRows(kInliers), cam, cam, options);
     *all = RefineMotion(start, u1, u2, cam, cam, options);
     EXPECT_TRUE(clean.converged && all->converged);
     return std::max(RotationErrorDeg(all->motion.R, clean.motion.R) / clean.sigma_rotation_deg,

@@ -112,9 +112,9 @@ TEST(RefineSampson, BatchMatchesOnePairAtATimeWithNanRows) {
   const Camera cam1 = testing::PaperHyperbolic(), cam2 = testing::TestParabolic();
   const SyntheticScene scene = NoiseFreeScene(cam1, cam2, 30);
   RowMatrixX2d u2 = scene.u2;
-  u2.row(3) << 0.3, 0.2;                    // the image corner: off the parabolic mirror
+  u2.row(3) << 0.3, 0.2;  // the image corner: off the parabolic mirror
   u2(5, 0) = std::nan("");
-  const Motion m = TestMotion();            // t of any length: used as a direction
+  const Motion m = TestMotion();  // t of any length: used as a direction
   const RowMatrixX2d moved = u2 + RowMatrixX2d::Constant(30, 2, 0.25);  // off the surface
   const Eigen::VectorXd errors = SampsonErrorsPx(m, scene.u1, moved, cam1, cam2);
   ASSERT_EQ(errors.size(), 30);

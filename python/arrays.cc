@@ -1,7 +1,6 @@
 #include "arrays.h"
 
 #include <nanobind/stl/string.h>
-
 #include <sys/mman.h>
 
 #include <cmath>
@@ -56,8 +55,8 @@ Points AsPoints(nb::handle obj, int dim, const char* name, bool allow_nan) {
       if (std::isfinite(values[k])) continue;
       const size_t row = k / dim;
       std::ostringstream out;
-      out << name << " must be finite, got " << FormatMatrix(Eigen::Map<const Eigen::RowVectorXd>(
-                                                   values + row * dim, dim))
+      out << name << " must be finite, got "
+          << FormatMatrix(Eigen::Map<const Eigen::RowVectorXd>(values + row * dim, dim))
           << " in row " << row;
       ThrowInvalid(out.str());
     }
@@ -80,8 +79,7 @@ Eigen::Matrix<double, kRows, kCols> Fixed(nb::handle obj, const char* name) {
     ThrowInvalid(out.str());
   }
   const Eigen::Matrix<double, kRows, kCols> M =
-      Eigen::Map<const Eigen::Matrix<double, kRows, kCols, matrix ? Eigen::RowMajor : 0>>(
-          a.data());
+      Eigen::Map<const Eigen::Matrix<double, kRows, kCols, matrix ? Eigen::RowMajor : 0>>(a.data());
   CheckFinite(M, name);
   return M;
 }

@@ -31,22 +31,22 @@ cv::Mat ImageView(const ImageIn& image) {
   if (image.ndim() == 3 && image.shape(2) == 3) {
     return cv::Mat(rows, cols, CV_8UC3, const_cast<std::uint8_t*>(image.data()));
   }
-  throw nb::value_error(("image must be uint8 (H, W) or (H, W, 3), got shape " +
-                         ShapeText(image)).c_str());
+  throw nb::value_error(
+      ("image must be uint8 (H, W) or (H, W, 3), got shape " + ShapeText(image)).c_str());
 }
 
 cv::Size PatternSize(nb::handle pattern_size) {
   if (!nb::isinstance<nb::sequence>(pattern_size) || nb::isinstance<nb::str>(pattern_size) ||
       nb::len(pattern_size) != 2) {
     throw nb::value_error(("pattern_size must be (cols, rows) inner corners, got " +
-                           std::string(nb::str(nb::repr(pattern_size)).c_str())).c_str());
+                           std::string(nb::str(nb::repr(pattern_size)).c_str()))
+                              .c_str());
   }
   return cv::Size(nb::cast<int>(pattern_size[0]), nb::cast<int>(pattern_size[1]));
 }
 
-BoardCorners Detect(const ImageIn& image, nb::handle pattern_size,
-                    std::optional<ImageIn> mask, bool exhaustive, bool refine_subpix = true,
-                    bool classic_only = false) {
+BoardCorners Detect(const ImageIn& image, nb::handle pattern_size, std::optional<ImageIn> mask,
+                    bool exhaustive, bool refine_subpix = true, bool classic_only = false) {
   const cv::Mat view = ImageView(image);
   cv::Mat mask_view;
   if (mask) {
@@ -54,7 +54,8 @@ BoardCorners Detect(const ImageIn& image, nb::handle pattern_size,
         static_cast<int>(mask->shape(1)) != view.cols) {
       throw nb::value_error(("mask must be uint8 (" + std::to_string(view.rows) + ", " +
                              std::to_string(view.cols) + ") like the image, got shape " +
-                             ShapeText(*mask)).c_str());
+                             ShapeText(*mask))
+                                .c_str());
     }
     mask_view = cv::Mat(view.rows, view.cols, CV_8UC1, const_cast<std::uint8_t*>(mask->data()));
   }

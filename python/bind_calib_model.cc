@@ -48,8 +48,10 @@ nb::object CameraObject(const Camera& c) {
       return nb::cast(HyperbolicCamera(p[0], p[1], c.K(), c.Rc(), c.rim_radius()));
     case ModelId::kElliptic:
       return nb::cast(EllipticCamera(p[0], p[1], c.K(), c.Rc(), c.rim_radius()));
-    case ModelId::kParabolic: return nb::cast(ParabolicCamera(p[0], c.K(), c.Rc(), c.rim_radius()));
-    case ModelId::kUnified: break;
+    case ModelId::kParabolic:
+      return nb::cast(ParabolicCamera(p[0], c.K(), c.Rc(), c.rim_radius()));
+    case ModelId::kUnified:
+      break;
   }
   return nb::cast(UnifiedCamera(p[0], c.K()));
 }

@@ -86,8 +86,7 @@ nb::object FitRimBound(const ImageIn& image, bool fit_ellipse, nb::object center
 nb::object RenderRimBound(int width, int height, nb::handle center, double semi_major,
                           double semi_minor, double angle_rad, double blur_px, double noise_grey,
                           double inside_grey, double outside_grey, double vignetting,
-                          double reflection_fraction, int wedges, int glare_spots,
-                          unsigned seed) {
+                          double reflection_fraction, int wedges, int glare_spots, unsigned seed) {
   if (width < 32 || height < 32) throw nb::value_error("width and height must be >= 32");
   RimImageSpec spec;
   spec.width = width, spec.height = height;
@@ -150,18 +149,17 @@ nb::object ImageToNumpy(const cv::Mat& image) {
   nb::capsule owner(pixels, [](void* p) noexcept { delete[] static_cast<std::uint8_t*>(p); });
   const size_t shape[3] = {static_cast<size_t>(image.rows), static_cast<size_t>(image.cols),
                            static_cast<size_t>(image.channels())};
-  return nb::cast(nb::ndarray<nb::numpy, std::uint8_t>(pixels, image.channels() == 1 ? 2 : 3,
-                                                       shape, owner));
+  return nb::cast(
+      nb::ndarray<nb::numpy, std::uint8_t>(pixels, image.channels() == 1 ? 2 : 3, shape, owner));
 }
 
 nb::dict AlignBound(const Camera& cam, nb::object rim_ellipse, nb::handle feature_pixels,
-                    nb::handle feature_directions, double rim_sigma_px,
-                    double feature_sigma_px) {
+                    nb::handle feature_directions, double rim_sigma_px, double feature_sigma_px) {
   AlignmentObservations obs;
   if (!rim_ellipse.is_none()) {
     const nb::tuple t = nb::cast<nb::tuple>(rim_ellipse);
-    obs.rim = Ellipse{AsVector2(t[0], "rim center"), nb::cast<double>(t[1]),
-                      nb::cast<double>(t[2]), nb::cast<double>(t[3])};
+    obs.rim = Ellipse{AsVector2(t[0], "rim center"), nb::cast<double>(t[1]), nb::cast<double>(t[2]),
+                      nb::cast<double>(t[3])};
   }
   if (!feature_pixels.is_none()) {
     const Points px = AsPoints(feature_pixels, 2, "feature_pixels");
@@ -220,10 +218,10 @@ void BindCalibRim(nb::module_& calib) {
             "across_px"_a, "min_snr"_a, "inlier_px"_a, "huber_px"_a, "min_inlier_fraction"_a,
             "Rim fit (calib/rim_fit.h); a dict, or None when no rim is found. Use "
             "omnipolar.calib.fit_rim.");
-  calib.def("_render_rim_image", &RenderRimBound, "width"_a, "height"_a, "center"_a,
-            "semi_major"_a, "semi_minor"_a, "angle_rad"_a, "blur_px"_a, "noise_grey"_a,
-            "inside_grey"_a, "outside_grey"_a, "vignetting"_a, "reflection_fraction"_a,
-            "wedges"_a, "glare_spots"_a, "seed"_a,
+  calib.def("_render_rim_image", &RenderRimBound, "width"_a, "height"_a, "center"_a, "semi_major"_a,
+            "semi_minor"_a, "angle_rad"_a, "blur_px"_a, "noise_grey"_a, "inside_grey"_a,
+            "outside_grey"_a, "vignetting"_a, "reflection_fraction"_a, "wedges"_a, "glare_spots"_a,
+            "seed"_a,
             "Synthetic rim image (calib/rim_synthetic.h). Use "
             "omnipolar.calib.render_rim_image.");
   calib.def(
@@ -232,8 +230,7 @@ void BindCalibRim(nb::module_& calib) {
          const std::vector<double>& azimuths_deg, int samples, nb::object offset_mm,
          nb::object tilt_rad) {
         return PatternToDict(
-            PatternFor(cam, MakeSpec(elevations_deg, azimuths_deg, samples), offset_mm,
-                       tilt_rad));
+            PatternFor(cam, MakeSpec(elevations_deg, azimuths_deg, samples), offset_mm, tilt_rad));
       },
       "cam"_a, "elevations_deg"_a, "azimuths_deg"_a, "samples"_a, "offset_mm"_a.none(),
       "tilt_rad"_a.none(), "Fig. 7 pattern polylines (calib/pattern.h); use calib.render_pattern.");
@@ -242,18 +239,18 @@ void BindCalibRim(nb::module_& calib) {
       [](const ImageIn& image, const Camera& cam, const std::vector<double>& elevations_deg,
          const std::vector<double>& azimuths_deg, int samples, nb::object offset_mm,
          nb::object tilt_rad, int thickness) {
-        const PatternPolylines p = PatternFor(
-            cam, MakeSpec(elevations_deg, azimuths_deg, samples), offset_mm, tilt_rad);
+        const PatternPolylines p =
+            PatternFor(cam, MakeSpec(elevations_deg, azimuths_deg, samples), offset_mm, tilt_rad);
         return ImageToNumpy(DrawPattern(MatView(image), p, thickness));
       },
-      "image"_a, "cam"_a, "elevations_deg"_a, "azimuths_deg"_a, "samples"_a,
-      "offset_mm"_a.none(), "tilt_rad"_a.none(), "thickness"_a,
+      "image"_a, "cam"_a, "elevations_deg"_a, "azimuths_deg"_a, "samples"_a, "offset_mm"_a.none(),
+      "tilt_rad"_a.none(), "thickness"_a,
       "The pattern drawn over an image (RGB); use calib.draw_pattern.");
   calib.def("_align", &AlignBound, "cam"_a, "rim_ellipse"_a.none(), "feature_pixels"_a.none(),
             "feature_directions"_a.none(), "rim_sigma_px"_a, "feature_sigma_px"_a,
             "Camera-to-mirror alignment (calib/alignment.h); use calib.align.");
-  calib.def("_project_misplaced", &ProjectMisplacedBound, "cam"_a, "directions"_a,
-            "offset_mm"_a, "tilt_rad"_a,
+  calib.def("_project_misplaced", &ProjectMisplacedBound, "cam"_a, "directions"_a, "offset_mm"_a,
+            "tilt_rad"_a,
             "Pixels of scene directions for a camera misplaced against its mirror "
             "(calib/alignment_model.h).");
 }

@@ -38,10 +38,14 @@ struct CaptureTimeoutException : std::runtime_error {
 void ThrowIfFailed(const Status& status) {
   if (status.ok()) return;
   switch (status.code()) {
-    case ErrorCode::kTimeout: throw CaptureTimeoutException(status.message());
-    case ErrorCode::kDeviceLost: throw DeviceLostException(status.message());
-    case ErrorCode::kInvalidArgument: throw std::invalid_argument(status.message());
-    default: throw CaptureErrorException(status.ToString());
+    case ErrorCode::kTimeout:
+      throw CaptureTimeoutException(status.message());
+    case ErrorCode::kDeviceLost:
+      throw DeviceLostException(status.message());
+    case ErrorCode::kInvalidArgument:
+      throw std::invalid_argument(status.message());
+    default:
+      throw CaptureErrorException(status.ToString());
   }
 }
 
@@ -71,14 +75,22 @@ CaptureConfig ConfigFromKwargs(const nb::kwargs& kwargs) {
   CaptureConfig c;
   for (auto [key_handle, value] : kwargs) {
     const std::string key = nb::cast<std::string>(key_handle);
-    if (key == "width") c.width = nb::cast<int>(value);
-    else if (key == "height") c.height = nb::cast<int>(value);
-    else if (key == "offset_x") c.offset_x = nb::cast<int>(value);
-    else if (key == "offset_y") c.offset_y = nb::cast<int>(value);
-    else if (key == "frame_rate_hz") c.frame_rate_hz = nb::cast<double>(value);
-    else if (key == "exposure_us") c.exposure_us = nb::cast<double>(value);
-    else if (key == "gain_db") c.gain_db = nb::cast<double>(value);
-    else if (key == "buffer_count") c.buffer_count = nb::cast<int>(value);
+    if (key == "width")
+      c.width = nb::cast<int>(value);
+    else if (key == "height")
+      c.height = nb::cast<int>(value);
+    else if (key == "offset_x")
+      c.offset_x = nb::cast<int>(value);
+    else if (key == "offset_y")
+      c.offset_y = nb::cast<int>(value);
+    else if (key == "frame_rate_hz")
+      c.frame_rate_hz = nb::cast<double>(value);
+    else if (key == "exposure_us")
+      c.exposure_us = nb::cast<double>(value);
+    else if (key == "gain_db")
+      c.gain_db = nb::cast<double>(value);
+    else if (key == "buffer_count")
+      c.buffer_count = nb::cast<int>(value);
     else if (key == "pixel_format") {
       const std::string name = nb::cast<std::string>(value);
       const auto format = capture::ParsePixelFormat(name);
@@ -89,9 +101,12 @@ CaptureConfig ConfigFromKwargs(const nb::kwargs& kwargs) {
       c.pixel_format = *format;
     } else if (key == "trigger") {
       const std::string mode = nb::cast<std::string>(value);
-      if (mode == "software") c.trigger = capture::TriggerMode::kSoftware;
-      else if (mode == "free-run") c.trigger = capture::TriggerMode::kFreeRun;
-      else throw std::invalid_argument("trigger must be 'free-run' or 'software', got '" + mode + "'");
+      if (mode == "software")
+        c.trigger = capture::TriggerMode::kSoftware;
+      else if (mode == "free-run")
+        c.trigger = capture::TriggerMode::kFreeRun;
+      else
+        throw std::invalid_argument("trigger must be 'free-run' or 'software', got '" + mode + "'");
     } else {
       throw std::invalid_argument(
           "unknown capture setting '" + key +
@@ -119,8 +134,8 @@ nb::object PixelArray(const Frame& frame) {
     strides.push_back(1);
   }
   if (item == 2) {
-    return nb::cast(nb::ndarray<nb::numpy, std::uint16_t>(
-        frame.data, shape.size(), shape.data(), capsule, strides.data()));
+    return nb::cast(nb::ndarray<nb::numpy, std::uint16_t>(frame.data, shape.size(), shape.data(),
+                                                          capsule, strides.data()));
   }
   return nb::cast(nb::ndarray<nb::numpy, std::uint8_t>(frame.data, shape.size(), shape.data(),
                                                        capsule, strides.data()));
@@ -209,7 +224,8 @@ Device OpenDevice(const std::string& uri_text, nb::object camera, nb::object pos
   std::unique_ptr<Backend> backend;
   if (uri.scheme == "sim") {
     capture::SimOptions options = Take(capture::SimOptionsFromUri(uri));
-    if (!camera.is_none()) options.camera = std::make_shared<Camera>(nb::cast<const Camera&>(camera));
+    if (!camera.is_none())
+      options.camera = std::make_shared<Camera>(nb::cast<const Camera&>(camera));
     if (!pose.is_none()) {
       if (!nb::isinstance<nb::tuple>(pose) || nb::len(pose) != 2) {
         throw std::invalid_argument("pose must be a tuple (R, t): X_camera = R (X_world - t)");
@@ -275,8 +291,8 @@ void BindCapture(nb::module_& parent) {
                    "(H, W) uint8/uint16 or (H, W, 3) uint8 numpy view of the pixels")
       .def("__repr__", [](const Frame& f) {
         return "<Frame " + std::to_string(f.width) + "x" + std::to_string(f.height) + " " +
-               std::string(capture::PixelFormatName(f.format)) + " #" +
-               std::to_string(f.sequence) + (f.complete ? "" : " incomplete") + ">";
+               std::string(capture::PixelFormatName(f.format)) + " #" + std::to_string(f.sequence) +
+               (f.complete ? "" : " incomplete") + ">";
       });
 
   nb::class_<Device>(m, "Device", "An open, streaming capture device (a context manager).")
@@ -284,8 +300,9 @@ void BindCapture(nb::module_& parent) {
                    "the negotiated configuration, with 'validity' and 'notes'")
       .def("next_frame", &Device::NextFrame, "timeout_ms"_a = 1000,
            "The next frame; raises CaptureTimeout, or DeviceLost (the device is then closed).")
-      .def("trigger", [](Device& d) { ThrowIfFailed(d.backend().Trigger()); },
-           "Software trigger: one frame (trigger='software' only).")
+      .def(
+          "trigger", [](Device& d) { ThrowIfFailed(d.backend().Trigger()); },
+          "Software trigger: one frame (trigger='software' only).")
       .def("stats", &Device::Stats)
       .def("set_pose", &Device::SetPose, "R"_a, "t"_a,
            "sim:// only: move the camera; X_camera = R (X_world - t), t in mm.")
@@ -295,12 +312,14 @@ void BindCapture(nb::module_& parent) {
       .def_prop_ro("uri", [](Device& d) { return d.backend().uri(); })
       .def_prop_ro("backend", [](Device& d) { return d.backend().backend_name(); })
       .def_prop_ro("model", [](Device& d) { return d.backend().model(); })
-      .def_prop_ro("state", [](Device& d) {
-        return d.closed() ? std::string("closed")
-                          : std::string(capture::DeviceStateName(d.backend().state()));
-      })
+      .def_prop_ro("state",
+                   [](Device& d) {
+                     return d.closed() ? std::string("closed")
+                                       : std::string(capture::DeviceStateName(d.backend().state()));
+                   })
       .def("close", &Device::Close)
-      .def("__enter__", [](Device& d) -> Device& { return d; }, nb::rv_policy::reference)
+      .def(
+          "__enter__", [](Device& d) -> Device& { return d; }, nb::rv_policy::reference)
       .def("__exit__", [](Device& d, nb::args) { d.Close(); });
 
   m.def("open", &OpenDevice, "uri"_a, "camera"_a = nb::none(), "pose"_a = nb::none(), "config"_a,
@@ -309,36 +328,45 @@ void BindCapture(nb::module_& parent) {
         "offset_x, offset_y, pixel_format, frame_rate_hz, exposure_us, gain_db, trigger, "
         "buffer_count; sim:// also takes camera (a geometry camera) and pose (R, t).");
 
-  m.def("devices", [] {
-    nb::list out;
-    for (const capture::DeviceInfo& info : capture::ListDevices()) {
-      nb::dict d;
-      d["uri"] = info.uri;
-      d["backend"] = info.backend;
-      d["model"] = info.model;
-      out.append(d);
-    }
-    return out;
-  }, "The devices every compiled backend sees now: [{'uri', 'backend', 'model'}, ...].");
+  m.def(
+      "devices",
+      [] {
+        nb::list out;
+        for (const capture::DeviceInfo& info : capture::ListDevices()) {
+          nb::dict d;
+          d["uri"] = info.uri;
+          d["backend"] = info.backend;
+          d["model"] = info.model;
+          out.append(d);
+        }
+        return out;
+      },
+      "The devices every compiled backend sees now: [{'uri', 'backend', 'model'}, ...].");
 
-  m.def("backends", [] {
-    nb::list out;
-    for (const capture::BackendEntry& entry : capture::CompiledBackends()) {
-      out.append(nb::make_tuple(std::string(entry.scheme), std::string(entry.description)));
-    }
-    return out;
-  }, "The compiled backends: [(scheme, description), ...].");
+  m.def(
+      "backends",
+      [] {
+        nb::list out;
+        for (const capture::BackendEntry& entry : capture::CompiledBackends()) {
+          out.append(nb::make_tuple(std::string(entry.scheme), std::string(entry.description)));
+        }
+        return out;
+      },
+      "The compiled backends: [(scheme, description), ...].");
 
-  m.def("save_frame", [](const Frame& frame, const std::string& folder, std::uint64_t index) {
-    Status s;
-    {
-      nb::gil_scoped_release release;
-      s = capture::WriteFrameFiles(frame, folder, index);
-    }
-    ThrowIfFailed(s);
-  }, "frame"_a, "folder"_a, "index"_a,
-        "Writes frame_<index>.png (lossless) and frame_<index>.json into folder, atomically; "
-        "replay://folder reads them back bit-exact.");
+  m.def(
+      "save_frame",
+      [](const Frame& frame, const std::string& folder, std::uint64_t index) {
+        Status s;
+        {
+          nb::gil_scoped_release release;
+          s = capture::WriteFrameFiles(frame, folder, index);
+        }
+        ThrowIfFailed(s);
+      },
+      "frame"_a, "folder"_a, "index"_a,
+      "Writes frame_<index>.png (lossless) and frame_<index>.json into folder, atomically; "
+      "replay://folder reads them back bit-exact.");
 }
 
 }  // namespace omnipolar::python

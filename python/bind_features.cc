@@ -92,8 +92,8 @@ nb::dict MatchFeaturesPy(nb::handle image1, nb::handle image2, const Camera& cam
     nb::gil_scoped_release release;
     const auto start = std::chrono::steady_clock::now();
     c = MatchFeatures(im1, im2, cam1, cam2, options);
-    time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
-                  .count();
+    time_ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   }
   const size_t n = static_cast<size_t>(c.u1.rows());
   nb::dict out;
@@ -108,10 +108,10 @@ nb::dict MatchFeaturesPy(nb::handle image1, nb::handle image2, const Camera& cam
   return out;
 }
 
-nb::object AnnulusMaskPy(const Camera& cam, int width, int height,
-                         double reflection_half_angle_deg, double margin_px) {
-  const double half_angle = RadiansFromDegrees(reflection_half_angle_deg,
-                                               "reflection_half_angle_deg");
+nb::object AnnulusMaskPy(const Camera& cam, int width, int height, double reflection_half_angle_deg,
+                         double margin_px) {
+  const double half_angle =
+      RadiansFromDegrees(reflection_half_angle_deg, "reflection_half_angle_deg");
   auto* mask = new cv::Mat;
   nb::capsule owner(mask, [](void* p) noexcept { delete static_cast<cv::Mat*>(p); });
   {
@@ -136,7 +136,8 @@ void BindFeatures(nb::module_& m) {
         "(see annulus_mask), mutual nearest neighbours with Lowe's ratio test, lifted to unit "
         "bearings. image1/image2: (H, W) uint8 arrays. detector: 'akaze' (default) or 'sift'; "
         "downscale: detection on the image reduced by this factor (1..4; pixels returned at "
-        "full resolution); parallel_images: detect in the two images on two threads. Returns dict(u1=(N,2), u2=(N,2), x1=(N,3), x2=(N,3), distance=(N,), "
+        "full resolution); parallel_images: detect in the two images on two threads. Returns "
+        "dict(u1=(N,2), u2=(N,2), x1=(N,3), x2=(N,3), distance=(N,), "
         "keypoints1=int, keypoints2=int, time_ms=float).");
   m.def("annulus_mask", &AnnulusMaskPy, "cam"_a, "width"_a, "height"_a,
         "reflection_half_angle_deg"_a = defaults.reflection_half_angle_rad * 180.0 / M_PI,

@@ -24,8 +24,19 @@ PELCO_AXES = ("pan_deg", "tilt_deg")
 PORT_VARIABLE = "OMNIPOLAR_RIG_PORT"
 _HELP_FORMAT = argparse.RawDescriptionHelpFormatter  # keep the examples' layout
 # Emulator settings for quick demos and tests: ~1 m/s, moves of a few hundred ms.
-FAST_GRBL_SETTINGS = {24: 30000.0, 25: 60000.0, 26: 0, 110: 60000.0, 111: 60000.0, 112: 60000.0,
-                      113: 36000.0, 120: 20000.0, 121: 20000.0, 122: 20000.0, 123: 20000.0}
+FAST_GRBL_SETTINGS = {
+    24: 30000.0,
+    25: 60000.0,
+    26: 0,
+    110: 60000.0,
+    111: 60000.0,
+    112: 60000.0,
+    113: 36000.0,
+    120: 20000.0,
+    121: 20000.0,
+    122: 20000.0,
+    123: 20000.0,
+}
 
 DESCRIPTION = """\
 Control the capture rig: a rail (mm) and a turntable (degrees) on a GRBL 1.1 controller, or a
@@ -56,36 +67,59 @@ def register(subparsers: argparse._SubParsersAction, argv: Sequence[str] | None 
     """Add the ``rig`` command to the top-level CLI's ``subparsers``. The move options follow
     ``--axes`` / ``--driver`` as found in ``argv`` (default ``sys.argv[1:]``)."""
     parser = subparsers.add_parser(
-        "rig", help="move the rig (GRBL rail/turntable, Pelco-D head) or emulate one",
-        description=DESCRIPTION, epilog=EPILOG, formatter_class=_HELP_FORMAT)
+        "rig",
+        help="move the rig (GRBL rail/turntable, Pelco-D head) or emulate one",
+        description=DESCRIPTION,
+        epilog=EPILOG,
+        formatter_class=_HELP_FORMAT,
+    )
     _configure(parser, sys.argv[1:] if argv is None else argv)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``omnipolar rig`` standalone; returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    parser = argparse.ArgumentParser(prog="omnipolar rig", description=DESCRIPTION,
-                                     epilog=EPILOG, formatter_class=_HELP_FORMAT)
+    parser = argparse.ArgumentParser(
+        prog="omnipolar rig", description=DESCRIPTION, epilog=EPILOG, formatter_class=_HELP_FORMAT
+    )
     _configure(parser, argv)
     args = parser.parse_args(argv)
     return args.run(args)
 
 
 def _configure(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
-    parser.add_argument("--port", default=os.environ.get(PORT_VARIABLE),
-                        help=f"serial port or pyserial URL (default: ${PORT_VARIABLE})")
-    parser.add_argument("--driver", choices=("grbl", "pelco-d"), default="grbl",
-                        help="controller protocol (default: grbl)")
-    parser.add_argument("--axes", default=DEFAULT_GRBL_AXES,
-                        help=f"GRBL axis letters and names (default: {DEFAULT_GRBL_AXES})")
-    parser.add_argument("--limits", default="",
-                        help="extra soft limits, e.g. rail_mm=0:400,turntable_deg=0:180 "
-                             "(intersected with the controller's)")
+    parser.add_argument(
+        "--port",
+        default=os.environ.get(PORT_VARIABLE),
+        help=f"serial port or pyserial URL (default: ${PORT_VARIABLE})",
+    )
+    parser.add_argument(
+        "--driver",
+        choices=("grbl", "pelco-d"),
+        default="grbl",
+        help="controller protocol (default: grbl)",
+    )
+    parser.add_argument(
+        "--axes",
+        default=DEFAULT_GRBL_AXES,
+        help=f"GRBL axis letters and names (default: {DEFAULT_GRBL_AXES})",
+    )
+    parser.add_argument(
+        "--limits",
+        default="",
+        help="extra soft limits, e.g. rail_mm=0:400,turntable_deg=0:180 "
+        "(intersected with the controller's)",
+    )
     parser.add_argument("--address", type=int, default=1, help="Pelco-D address (default: 1)")
-    parser.add_argument("--baudrate", type=int, default=None,
-                        help="baud rate (default: 115200 for GRBL, 9600 for Pelco-D)")
-    parser.add_argument("--timeout-s", type=float, default=2.0,
-                        help="seconds any reply may take (default: 2.0)")
+    parser.add_argument(
+        "--baudrate",
+        type=int,
+        default=None,
+        help="baud rate (default: 115200 for GRBL, 9600 for Pelco-D)",
+    )
+    parser.add_argument(
+        "--timeout-s", type=float, default=2.0, help="seconds any reply may take (default: 2.0)"
+    )
     parser.set_defaults(run=run, func=run)
     commands = parser.add_subparsers(dest="rig_command", metavar="COMMAND", required=True)
 
@@ -93,42 +127,70 @@ def _configure(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
     status.add_argument("--json", action="store_true", help="print one JSON object")
 
     home = commands.add_parser("home", help="run the homing cycle and wait for it")
-    home.add_argument("--homing-timeout-s", type=float, default=120.0,
-                      help="bound of the homing cycle in seconds (default: 120)")
+    home.add_argument(
+        "--homing-timeout-s",
+        type=float,
+        default=120.0,
+        help="bound of the homing cycle in seconds (default: 120)",
+    )
 
     move = commands.add_parser(
-        "move", help="move to absolute targets (or by distances with --by)",
+        "move",
+        help="move to absolute targets (or by distances with --by)",
         description="Move the named axes; axes not named stay where they are. Waits until the "
-                    "rig is idle unless --no-wait. Ctrl-C stops the rig.")
+        "rig is idle unless --no-wait. Ctrl-C stops the rig.",
+    )
     for name in _axis_names_in(argv):
         unit = axis_unit(name)
-        move.add_argument(f"--{name.replace('_', '-')}", dest=name, type=float,
-                          metavar=unit.upper()[:3],
-                          help=f"target {name.rsplit('_', 1)[0]} position in {unit} "
-                               f"(with --by: distance in {unit})")
+        move.add_argument(
+            f"--{name.replace('_', '-')}",
+            dest=name,
+            type=float,
+            metavar=unit.upper()[:3],
+            help=f"target {name.rsplit('_', 1)[0]} position in {unit} "
+            f"(with --by: distance in {unit})",
+        )
     move.add_argument("--by", action="store_true", help="relative move")
-    move.add_argument("--feed-per-min", type=float, default=None,
-                      help="GRBL feed along the move in units per minute (default: the "
-                           "slowest max rate of the moving axes)")
+    move.add_argument(
+        "--feed-per-min",
+        type=float,
+        default=None,
+        help="GRBL feed along the move in units per minute (default: the "
+        "slowest max rate of the moving axes)",
+    )
     move.add_argument("--no-wait", action="store_true", help="return once the move started")
-    move.add_argument("--wait-timeout-s", type=float, default=120.0,
-                      help="bound of the wait for idle in seconds (default: 120)")
+    move.add_argument(
+        "--wait-timeout-s",
+        type=float,
+        default=120.0,
+        help="bound of the wait for idle in seconds (default: 120)",
+    )
 
     commands.add_parser("stop", help="stop any motion under control, keeping the position")
 
     emulate = commands.add_parser(
-        "emulate", help="run an emulated controller on a pseudo-terminal until Ctrl-C",
+        "emulate",
+        help="run an emulated controller on a pseudo-terminal until Ctrl-C",
         description="Start an emulated GRBL 1.1 or Pelco-D controller behind a pseudo-terminal "
-                    "and print its port; runs until Ctrl-C.")
+        "and print its port; runs until Ctrl-C.",
+    )
     emulate.add_argument("kind", choices=("grbl", "pelco-d"), help="which controller")
-    emulate.add_argument("--link", default=None,
-                         help="also make this path a symlink to the port (a stable name)")
-    emulate.add_argument("--grbl-axes", default="XYZA",
-                         help="axis letters of the emulated GRBL build (default: XYZA)")
-    emulate.add_argument("--fast", action="store_true",
-                         help="fast emulated motion (~1 m/s) for demos and tests")
-    emulate.add_argument("--reset-on-open", action="store_true",
-                         help="reset when a host opens the port, like an Arduino on DTR")
+    emulate.add_argument(
+        "--link", default=None, help="also make this path a symlink to the port (a stable name)"
+    )
+    emulate.add_argument(
+        "--grbl-axes",
+        default="XYZA",
+        help="axis letters of the emulated GRBL build (default: XYZA)",
+    )
+    emulate.add_argument(
+        "--fast", action="store_true", help="fast emulated motion (~1 m/s) for demos and tests"
+    )
+    emulate.add_argument(
+        "--reset-on-open",
+        action="store_true",
+        help="reset when a host opens the port, like an Arduino on DTR",
+    )
 
 
 def _axis_names_in(argv: Sequence[str]) -> list[str]:
@@ -199,15 +261,24 @@ def _make_rig(args: argparse.Namespace):
     if args.driver == "pelco-d":
         from .pelco_d import PelcoDHead
 
-        return PelcoDHead(args.port, args.address, timeout_s=args.timeout_s,
-                          baudrate=args.baudrate or 9600,
-                          tilt_limits_deg=limits.get("tilt_deg", (-90.0, 90.0)),
-                          pan_limits_deg=limits.get("pan_deg"))
+        return PelcoDHead(
+            args.port,
+            args.address,
+            timeout_s=args.timeout_s,
+            baudrate=args.baudrate or 9600,
+            tilt_limits_deg=limits.get("tilt_deg", (-90.0, 90.0)),
+            pan_limits_deg=limits.get("pan_deg"),
+        )
     from .grbl import GrblRig
 
-    return GrblRig(args.port, _parse_axes(args.axes), timeout_s=args.timeout_s,
-                   limits=limits or None, baudrate=args.baudrate or 115200,
-                   homing_timeout_s=getattr(args, "homing_timeout_s", 120.0))
+    return GrblRig(
+        args.port,
+        _parse_axes(args.axes),
+        timeout_s=args.timeout_s,
+        limits=limits or None,
+        baudrate=args.baudrate or 115200,
+        homing_timeout_s=getattr(args, "homing_timeout_s", 120.0),
+    )
 
 
 def _format_position(position: dict[str, float] | None) -> str:
@@ -220,19 +291,36 @@ def _status(rig, args: argparse.Namespace) -> int:
     status = rig.status()
     limits = rig.limits
     if args.json:
-        print(json.dumps({
-            "port": rig.port, "state": status.state.value, "position": status.position,
-            "reported_position": status.reported_position, "limits": limits,
-            "alarm": status.alarm, "pins": sorted(status.pins), "detail": status.detail}))
+        print(
+            json.dumps(
+                {
+                    "port": rig.port,
+                    "state": status.state.value,
+                    "position": status.position,
+                    "reported_position": status.reported_position,
+                    "limits": limits,
+                    "alarm": status.alarm,
+                    "pins": sorted(status.pins),
+                    "detail": status.detail,
+                }
+            )
+        )
         return 0
     print(f"port:     {rig.port}")
-    print(f"state:    {status.state.value}"
-          + (f" (controller: {status.controller_state})" if status.controller_state else ""))
+    print(
+        f"state:    {status.state.value}"
+        + (f" (controller: {status.controller_state})" if status.controller_state else "")
+    )
     print(f"position: {_format_position(status.position)}")
     if status.position is None and status.reported_position:
         print(f"reported: {_format_position(status.reported_position)} (not trusted)")
-    print("limits:   " + (", ".join(f"{n} [{lo:g}, {hi:g}] {axis_unit(n)}"
-                                    for n, (lo, hi) in limits.items()) or "none known"))
+    print(
+        "limits:   "
+        + (
+            ", ".join(f"{n} [{lo:g}, {hi:g}] {axis_unit(n)}" for n, (lo, hi) in limits.items())
+            or "none known"
+        )
+    )
     if status.alarm:
         print(f"alarm:    {status.alarm}")
     if status.pins:
@@ -248,8 +336,11 @@ def _home(rig, args: argparse.Namespace) -> int:
 
 
 def _move(rig, args: argparse.Namespace) -> int:
-    targets = {name: getattr(args, name) for name in rig.axis_names
-               if getattr(args, name, None) is not None}
+    targets = {
+        name: getattr(args, name)
+        for name in rig.axis_names
+        if getattr(args, name, None) is not None
+    }
     if not targets:
         options = " ".join(f"--{n.replace('_', '-')}" for n in rig.axis_names)
         print(f"omnipolar rig: error: move needs at least one of {options}", file=sys.stderr)
@@ -283,12 +374,17 @@ def _emulate(args: argparse.Namespace) -> int:
     from .emulators import GrblEmulator, PelcoDEmulator
 
     if args.kind == "grbl":
-        emulator = GrblEmulator(args.grbl_axes, settings=FAST_GRBL_SETTINGS if args.fast else None,
-                                reset_on_open=args.reset_on_open, link_path=args.link)
+        emulator = GrblEmulator(
+            args.grbl_axes,
+            settings=FAST_GRBL_SETTINGS if args.fast else None,
+            reset_on_open=args.reset_on_open,
+            link_path=args.link,
+        )
         label = f"GRBL 1.1 emulator (axes {emulator.axes})"
     else:
-        emulator = PelcoDEmulator(args.address, link_path=args.link,
-                                  max_speed_deg_s=360.0 if args.fast else 90.0)
+        emulator = PelcoDEmulator(
+            args.address, link_path=args.link, max_speed_deg_s=360.0 if args.fast else 90.0
+        )
         label = f"Pelco-D emulator (address {args.address})"
     signal.signal(signal.SIGTERM, _interrupt)  # a terminated emulator still cleans up
     with emulator:

@@ -85,7 +85,8 @@ class GrblRig:
         for letter, name in axes.items():
             if len(letter) != 1 or letter.upper() not in p.AXIS_LETTERS:
                 raise ValueError(
-                    f"GRBL axis letter must be one of {p.AXIS_LETTERS}, got {letter!r}")
+                    f"GRBL axis letter must be one of {p.AXIS_LETTERS}, got {letter!r}"
+                )
             axis_unit(name)
             if name in self._letter:
                 raise ValueError(f"axis name {name!r} is given to two letters")
@@ -93,10 +94,14 @@ class GrblRig:
         for name in limits or {}:
             if name not in self._letter:
                 raise ValueError(
-                    f"limits for unknown axis {name!r}; the axes are {self.axis_names}")
-        for name, value in (("timeout_s", timeout_s), ("status_interval_s", status_interval_s),
-                            ("homing_timeout_s", homing_timeout_s),
-                            ("connect_timeout_s", connect_timeout_s)):
+                    f"limits for unknown axis {name!r}; the axes are {self.axis_names}"
+                )
+        for name, value in (
+            ("timeout_s", timeout_s),
+            ("status_interval_s", status_interval_s),
+            ("homing_timeout_s", homing_timeout_s),
+            ("connect_timeout_s", connect_timeout_s),
+        ):
             if not value > 0:
                 raise ValueError(f"{name} must be > 0 seconds, got {value!r}")
         self.port = port
@@ -165,9 +170,13 @@ class GrblRig:
         if self._link is not None and self._link.lost is None:
             return self.state
         self.close()
-        link = GrblLink(self.port, baudrate=self.baudrate, timeout_s=self.timeout_s,
-                        status_interval_s=self.status_interval_s,
-                        rx_buffer_bytes=self.rx_buffer_bytes)
+        link = GrblLink(
+            self.port,
+            baudrate=self.baudrate,
+            timeout_s=self.timeout_s,
+            status_interval_s=self.status_interval_s,
+            rx_buffer_bytes=self.rx_buffer_bytes,
+        )
         link.lost_position_reason = self._lost_position_reason
         link.expecting_reset = True  # a banner now is the open resetting the board
         link.open()
@@ -333,8 +342,9 @@ class GrblRig:
         current = self._ready_to_move()
         return self.move_to(feed_per_min, **{n: current[n] + d for n, d in deltas.items()})
 
-    def move_through(self, waypoints: Iterable[Mapping[str, float]],
-                     feed_per_min: float | None = None) -> int:
+    def move_through(
+        self, waypoints: Iterable[Mapping[str, float]], feed_per_min: float | None = None
+    ) -> int:
         """Stream a path of ``G1`` moves (machine coordinates) through the waypoints,
         character-counting into GRBL's RX buffer so that it never overflows. Every waypoint is
         checked against the soft limits before the first line is sent. Returns once all lines
@@ -347,8 +357,9 @@ class GrblRig:
             targets = checked_targets(waypoint, self.axis_names)
             check_soft_limits(targets, limits)
             feed = self._feed_for(targets, feed_per_min)
-            lines.append(p.format_linear_move({self._letter[n]: v for n, v in targets.items()},
-                                              feed))
+            lines.append(
+                p.format_linear_move({self._letter[n]: v for n, v in targets.items()}, feed)
+            )
         if lines:
             self._start_motion(lines, expected_state="Run")
         return len(lines)
@@ -466,8 +477,9 @@ class GrblRig:
                     self.stop()
                 raise
 
-    def _wait_for_state(self, link: GrblLink, states: tuple[str, ...], timeout_s: float,
-                        what: str) -> None:
+    def _wait_for_state(
+        self, link: GrblLink, states: tuple[str, ...], timeout_s: float, what: str
+    ) -> None:
         with link.lock:
             start_seq, floor = link.seq, link.status_seq
 
@@ -487,7 +499,8 @@ class GrblRig:
         rates = [self._settings.get(110 + p.AXIS_LETTERS.index(self._letter[n])) for n in targets]
         if any(rate is None for rate in rates):
             raise RigProtocolError(
-                "no max rate ($11x) known for the moving axes; pass feed_per_min")
+                "no max rate ($11x) known for the moving axes; pass feed_per_min"
+            )
         return float(min(rates))  # type: ignore[type-var]
 
     def _stopping_time_s(self) -> float:
@@ -541,8 +554,11 @@ class GrblRig:
         return state
 
     def _known(self, link: GrblLink) -> bool:
-        return (link.position_confirmed and link.lost_position_reason is None
-                and link.machine_position is not None)
+        return (
+            link.position_confirmed
+            and link.lost_position_reason is None
+            and link.machine_position is not None
+        )
 
     def _position_dict(self, link: GrblLink) -> dict[str, float]:
         mpos = link.machine_position or ()
@@ -580,6 +596,8 @@ class GrblRig:
             alarm=alarm,
             detail="" if known else f"position unknown: {reason}; home() first",
             controller_state=report.state if report else None,
-            extra={"feed_per_min": report.feed_per_min if report else None,
-                   "version": self.version},
+            extra={
+                "feed_per_min": report.feed_per_min if report else None,
+                "version": self.version,
+            },
         )

@@ -51,8 +51,15 @@ class Pending:
 class GrblLink:
     """One open connection. Create, ``open()``, use, ``close()``; a lost link stays lost."""
 
-    def __init__(self, port: str, *, baudrate: int, timeout_s: float, status_interval_s: float,
-                 rx_buffer_bytes: int) -> None:
+    def __init__(
+        self,
+        port: str,
+        *,
+        baudrate: int,
+        timeout_s: float,
+        status_interval_s: float,
+        rx_buffer_bytes: int,
+    ) -> None:
         self.port = port
         self.timeout_s = timeout_s
         self.status_interval_s = status_interval_s
@@ -172,8 +179,13 @@ class GrblLink:
                 raise
         return pending
 
-    def await_ack(self, pending: Pending, timeout_s: float, liveness: bool = True,
-                  extend_while_busy: bool = False) -> None:
+    def await_ack(
+        self,
+        pending: Pending,
+        timeout_s: float,
+        liveness: bool = True,
+        extend_while_busy: bool = False,
+    ) -> None:
         """Wait for ``pending``'s reply (see ``_raise_if_overdue`` for the bound)."""
         with self.lock:
             while pending.result is None:
@@ -202,8 +214,10 @@ class GrblLink:
             owed_until = self.last_query_at + timeout_s
             if self.last_query_at > self.last_report_at and owed_until > time.monotonic():
                 owed_seq = self.status_seq
-                self.changed.wait_for(lambda: self.status_seq > owed_seq or self.lost,
-                                      timeout=owed_until - time.monotonic())
+                self.changed.wait_for(
+                    lambda: self.status_seq > owed_seq or self.lost,
+                    timeout=owed_until - time.monotonic(),
+                )
             before = self.status_seq
         end = time.monotonic() + timeout_s
         while True:
@@ -212,9 +226,11 @@ class GrblLink:
             self.write_realtime(p.STATUS_QUERY)
             with self.lock:
                 got = self.changed.wait_for(
-                    lambda g=garbled_before: (self.status_seq > before or self.lost is not None
-                                              or self.garbled_seq > g),
-                    timeout=max(0.0, end - time.monotonic()))
+                    lambda g=garbled_before: (
+                        self.status_seq > before or self.lost is not None or self.garbled_seq > g
+                    ),
+                    timeout=max(0.0, end - time.monotonic()),
+                )
                 self.raise_if_lost()
                 if self.status_seq > before or not got or time.monotonic() >= end:
                     break
@@ -237,8 +253,9 @@ class GrblLink:
             before = self.welcome_seq
         self.write_realtime(p.SOFT_RESET)
         with self.lock:
-            arrived = self.changed.wait_for(lambda: self.welcome_seq > before or self.lost,
-                                            timeout=timeout_s)
+            arrived = self.changed.wait_for(
+                lambda: self.welcome_seq > before or self.lost, timeout=timeout_s
+            )
             self.raise_if_lost()
             if not arrived:
                 self.expecting_reset = False
@@ -248,8 +265,9 @@ class GrblLink:
                     "soft reset"
                 )
 
-    def wait_until(self, ready: Callable[[], bool], timeout_s: float, *, since_seq: int,
-                   what: str) -> None:
+    def wait_until(
+        self, ready: Callable[[], bool], timeout_s: float, *, since_seq: int, what: str
+    ) -> None:
         """Wait (polling) until ``ready()`` holds; raise a fault that happened after
         ``since_seq``, ``RigTimeout`` when GRBL stays silent for ``timeout_s`` of the link or
         when ``timeout_s`` passes."""
@@ -285,15 +303,19 @@ class GrblLink:
             with self.lock:
                 self._waiters -= 1
 
-    def _raise_if_overdue(self, pending: Pending, timeout_s: float, liveness: bool,
-                          extend_while_busy: bool) -> None:
+    def _raise_if_overdue(
+        self, pending: Pending, timeout_s: float, liveness: bool, extend_while_busy: bool
+    ) -> None:
         """An ack is overdue ``timeout_s`` after it was sent - for a motion line, after GRBL
         last reported motion, since a full planner legitimately delays it - or as soon as GRBL
         stays silent for ``timeout_s`` while it is being polled."""
         now = time.monotonic()
         since = max(pending.sent_at, self.last_busy_at) if extend_while_busy else pending.sent_at
-        silent = liveness and now - max(self.last_rx_at, pending.sent_at) > \
-            self.timeout_s + self.status_interval_s
+        silent = (
+            liveness
+            and now - max(self.last_rx_at, pending.sent_at)
+            > self.timeout_s + self.status_interval_s
+        )
         if now - since <= timeout_s and not silent:
             return
         if pending in self._pending:
@@ -332,8 +354,10 @@ class GrblLink:
         """The alarm, its meaning and the way out, for a refusal or a failed wait."""
         remedy = "home() first" if self.lost_position_reason else "unlock() or home() first"
         if self.alarm:
-            return RigAlarm(f"{prefix}: ALARM:{self.alarm.code} ({self.alarm.meaning}); {remedy}",
-                            self.alarm.code)
+            return RigAlarm(
+                f"{prefix}: ALARM:{self.alarm.code} ({self.alarm.meaning}); {remedy}",
+                self.alarm.code,
+            )
         reason = f" ({self.lost_position_reason})" if self.lost_position_reason else ""
         return RigAlarm(f"{prefix}: controller in Alarm state{reason}; {remedy}")
 
@@ -358,7 +382,8 @@ class GrblLink:
         while not self._stop.is_set():
             with self.lock:
                 wanted = self.lost is None and (
-                    self._waiters > 0 or self.controller_state in BUSY_STATES)
+                    self._waiters > 0 or self.controller_state in BUSY_STATES
+                )
             if wanted and time.monotonic() >= next_poll:
                 try:
                     with self.lock:
@@ -445,8 +470,12 @@ class GrblLink:
             self.work_offset = report.work_offset
         mpos = report.machine_position
         offset = self.work_offset
-        if mpos is None and report.work_position is not None and offset is not None \
-                and len(offset) == len(report.work_position):
+        if (
+            mpos is None
+            and report.work_position is not None
+            and offset is not None
+            and len(offset) == len(report.work_position)
+        ):
             mpos = tuple(w + o for w, o in zip(report.work_position, offset, strict=True))
         self.status = report
         self.status_seq = self.seq
@@ -484,7 +513,8 @@ class GrblLink:
         else:
             error = RigAlarm(
                 f"controller reset itself (welcome banner 'Grbl {reply.version}' without a "
-                "reset request): position lost, home() required")
+                "reset request): position lost, home() required"
+            )
             self.faults.append((self.seq, error))
             self._fail_all(error)
             self.mark_unconfirmed("the controller reset itself")

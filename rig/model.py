@@ -35,8 +35,10 @@ from pathlib import Path
 
 import numpy as np
 
-_JOINT_KEYS = {"prismatic": {"name", "type", "direction"},
-               "revolute": {"name", "type", "axis", "point_mm"}}
+_JOINT_KEYS = {
+    "prismatic": {"name", "type", "direction"},
+    "revolute": {"name", "type", "axis", "point_mm"},
+}
 _CAMERA_KEYS = {"viewpoint_mm", "mirror_axis", "x_axis"}
 
 
@@ -76,8 +78,9 @@ def rotation_about(axis: np.ndarray, angle_rad: float) -> np.ndarray:
 class RigModel:
     """Joints from base to camera and the camera's zero pose (see the module docstring)."""
 
-    def __init__(self, joints: list[Joint], viewpoint_mm: np.ndarray,
-                 camera_rotation: np.ndarray) -> None:
+    def __init__(
+        self, joints: list[Joint], viewpoint_mm: np.ndarray, camera_rotation: np.ndarray
+    ) -> None:
         names = [j.name for j in joints]
         if len(set(names)) != len(names):
             raise ValueError(f"joint names must be unique, got {names}")
@@ -98,16 +101,18 @@ class RigModel:
             raise ValueError(f"rig model is not valid TOML: {exc}") from exc
         unknown = set(data) - {"joint", "camera"}
         if unknown:
-            raise ValueError(f"rig model: unknown sections {sorted(unknown)}; expected "
-                             "[[joint]] and [camera]")
+            raise ValueError(
+                f"rig model: unknown sections {sorted(unknown)}; expected [[joint]] and [camera]"
+            )
         joints = [_parse_joint(entry, i) for i, entry in enumerate(data.get("joint", []))]
         camera = data.get("camera")
         if not isinstance(camera, dict):
             raise ValueError("rig model needs a [camera] table with viewpoint_mm and mirror_axis")
         unknown = set(camera) - _CAMERA_KEYS
         if unknown:
-            raise ValueError(f"[camera]: unknown keys {sorted(unknown)}; expected "
-                             f"{sorted(_CAMERA_KEYS)}")
+            raise ValueError(
+                f"[camera]: unknown keys {sorted(unknown)}; expected {sorted(_CAMERA_KEYS)}"
+            )
         viewpoint = _vector(camera, "viewpoint_mm", "[camera]", unit=False)
         z = _vector(camera, "mirror_axis", "[camera]")
         if "x_axis" in camera:
@@ -130,8 +135,9 @@ class RigModel:
             rotation = rotation @ joint_rotation
         return rotation @ self.camera_rotation, rotation @ self.viewpoint_mm + translation
 
-    def motion(self, position1: Mapping[str, float],
-               position2: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
+    def motion(
+        self, position1: Mapping[str, float], position2: Mapping[str, float]
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(R, t) from rig position 1 to 2 with X2 = R (X1 - t); t (mm) is camera 2's centre
         in camera 1's frame."""
         rotation1, centre1 = self.camera_pose(position1)
@@ -157,8 +163,10 @@ def _parse_joint(entry: object, index: int) -> Joint:
     name = entry.get("name")
     suffixes = ("_mm",) if kind == "prismatic" else ("_deg", "_rad")
     if not isinstance(name, str) or not name.isidentifier() or not name.endswith(suffixes):
-        raise ValueError(f"{where}: name must be an identifier ending in {' or '.join(suffixes)} "
-                         f"for a {kind} joint, got {name!r}")
+        raise ValueError(
+            f"{where}: name must be an identifier ending in {' or '.join(suffixes)} "
+            f"for a {kind} joint, got {name!r}"
+        )
     if kind == "prismatic":
         return Joint(name, kind, _vector(entry, "direction", where), np.zeros(3))
     point = _vector(entry, "point_mm", where, unit=False) if "point_mm" in entry else np.zeros(3)

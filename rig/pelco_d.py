@@ -52,11 +52,21 @@ class PelcoDHead:
 
     axis_names = AXES
 
-    def __init__(self, port: str, address: int = 1, *, timeout_s: float = 1.0,
-                 baudrate: int = 9600, tilt_limits_deg: tuple[float, float] = (-90.0, 90.0),
-                 pan_limits_deg: tuple[float, float] | None = None, acknowledged: bool = True,
-                 max_speed_deg_s: float = 90.0, status_interval_s: float = 0.05,
-                 tolerance_deg: float = 0.05, homing_timeout_s: float = 60.0) -> None:
+    def __init__(
+        self,
+        port: str,
+        address: int = 1,
+        *,
+        timeout_s: float = 1.0,
+        baudrate: int = 9600,
+        tilt_limits_deg: tuple[float, float] = (-90.0, 90.0),
+        pan_limits_deg: tuple[float, float] | None = None,
+        acknowledged: bool = True,
+        max_speed_deg_s: float = 90.0,
+        status_interval_s: float = 0.05,
+        tolerance_deg: float = 0.05,
+        homing_timeout_s: float = 60.0,
+    ) -> None:
         if not 1 <= address <= 0xFF:
             raise ValueError(f"Pelco-D address must be 1..255, got {address!r}")
         low, high = tilt_limits_deg
@@ -119,8 +129,9 @@ class PelcoDHead:
             if self._transport is not None and self._lost is None:
                 return self.state
             self.close()
-            transport = SerialTransport(self.port, baudrate=self.baudrate,
-                                        write_timeout_s=self.timeout_s)
+            transport = SerialTransport(
+                self.port, baudrate=self.baudrate, write_timeout_s=self.timeout_s
+            )
             transport.open()
             self._transport, self._lost = transport, None
             self._unconfirm("no position query answered since connecting")
@@ -157,8 +168,10 @@ class PelcoDHead:
         with self._lock:
             pan = self._query(p.PELCO_QUERY_PAN, timeout_s)
             tilt = self._query(p.PELCO_QUERY_TILT, timeout_s)
-            position = {"pan_deg": p.pan_from_hundredths(pan),
-                        "tilt_deg": p.tilt_from_hundredths(tilt)}
+            position = {
+                "pan_deg": p.pan_from_hundredths(pan),
+                "tilt_deg": p.tilt_from_hundredths(tilt),
+            }
             self._position = dict(position)
             return position
 
@@ -174,8 +187,16 @@ class PelcoDHead:
             known = self.position_known
             reported = {k: v for k, v in self._position.items() if v is not None} or None
             alarm = f"alarm bits 0x{self._alarms:02X}" if self._alarms else None
-            return RigStatus(self.state, reported if known else None, reported, frozenset(),
-                             alarm, detail, None, {"presets": sorted(self.presets)})
+            return RigStatus(
+                self.state,
+                reported if known else None,
+                reported,
+                frozenset(),
+                alarm,
+                detail,
+                None,
+                {"presets": sorted(self.presets)},
+            )
 
     # --- motion ------------------------------------------------------------------------------
 
@@ -203,8 +224,9 @@ class PelcoDHead:
             current = self._ready_to_move()
             return self.move_to(**{k: current[k] + d for k, d in deltas.items()})
 
-    def move_at(self, pan_speed_level: int = 0, tilt_speed_level: int = 0, *,
-                duration_s: float) -> dict[str, float]:
+    def move_at(
+        self, pan_speed_level: int = 0, tilt_speed_level: int = 0, *, duration_s: float
+    ) -> dict[str, float]:
         """Move at speed (levels -63..63, positive = right / up) for ``duration_s``, then stop;
         returns the final position. Refused before sending if, at ``max_speed_deg_s`` for level
         63, the move could leave the soft limits."""
@@ -256,7 +278,8 @@ class PelcoDHead:
                         break
                     if deadline.expired:
                         raise RigTimeout(
-                            f"head at {position} after {timeout_s} s, target {self._target}")
+                            f"head at {position} after {timeout_s} s, target {self._target}"
+                        )
                     time.sleep(min(self.status_interval_s, deadline.remaining()))
             self._moving = False
             self._target = None
@@ -280,7 +303,8 @@ class PelcoDHead:
                         if deadline.expired:
                             raise RigTimeout(
                                 f"head did not answer within {self.homing_timeout_s} s of a "
-                                "remote reset (still calibrating?)") from None
+                                "remote reset (still calibrating?)"
+                            ) from None
             finally:
                 self._homing = False
             self._moving = False
@@ -308,7 +332,8 @@ class PelcoDHead:
             self._ready_to_move()
             if preset not in self.presets:
                 raise RigPositionUnknown(
-                    f"preset {preset} was not set in this session; its position is unknown")
+                    f"preset {preset} was not set in this session; its position is unknown"
+                )
             self._command(p.pelco_preset(self.address, p.PELCO_GO_TO_PRESET, preset))
             self._target = dict(self.presets[preset])
             self._moving = True
@@ -318,8 +343,10 @@ class PelcoDHead:
         with self._lock:
             for bit in range(8):
                 if self._alarms & (1 << bit):
-                    self._command(p.pelco_extended(self.address, p.PELCO_ALARM_ACK, bit + 1),
-                                  raise_alarm=False)
+                    self._command(
+                        p.pelco_extended(self.address, p.PELCO_ALARM_ACK, bit + 1),
+                        raise_alarm=False,
+                    )
             return self.state
 
     # --- internals ---------------------------------------------------------------------------
@@ -327,8 +354,11 @@ class PelcoDHead:
     def _ready_to_move(self) -> dict[str, float]:
         self._raise_if_lost()
         if self._alarms:
-            raise RigAlarm(f"move refused: head reports alarm bits 0x{self._alarms:02X}; "
-                           "acknowledge_alarm() first", self._alarms)
+            raise RigAlarm(
+                f"move refused: head reports alarm bits 0x{self._alarms:02X}; "
+                "acknowledge_alarm() first",
+                self._alarms,
+            )
         if self._moving:
             raise RigError("move refused: head is moving; wait_idle() or stop() first")
         if not self.position_known:
@@ -336,7 +366,8 @@ class PelcoDHead:
                 self.position()  # a query reply confirms the position again
             except (RigTimeout, RigProtocolError) as exc:
                 raise RigPositionUnknown(
-                    f"move refused: position unknown ({self._unknown_reason}): {exc}") from exc
+                    f"move refused: position unknown ({self._unknown_reason}): {exc}"
+                ) from exc
         return {k: v for k, v in self._position.items() if v is not None}
 
     def _pan_legs(self, start: float, target: float | None) -> list[float]:
@@ -359,8 +390,11 @@ class PelcoDHead:
 
     def _arrived(self, position: dict[str, float], target: dict[str, float]) -> bool:
         for name, value in target.items():
-            error = _pan_difference(position[name], value) if name == "pan_deg" else \
-                position[name] - value
+            error = (
+                _pan_difference(position[name], value)
+                if name == "pan_deg"
+                else position[name] - value
+            )
             if abs(error) > self.tolerance_deg:
                 return False
         return True
@@ -403,13 +437,16 @@ class PelcoDHead:
             # The head already acted on the command that revealed the alarm: stop it.
             if frame != p.pelco_stop(self.address):
                 with contextlib.suppress(RigError):
-                    self._exchange(p.pelco_stop(self.address).to_bytes(),
-                                   p.PELCO_GENERAL_REPLY_BYTES)
+                    self._exchange(
+                        p.pelco_stop(self.address).to_bytes(), p.PELCO_GENERAL_REPLY_BYTES
+                    )
             self._moving = False
             self._target = None
-            raise RigAlarm(f"head reports alarm bits 0x{reply.alarms:02X} in reply to "
-                           f"{sent.hex(' ')}; head stopped, acknowledge_alarm() to go on",
-                           reply.alarms)
+            raise RigAlarm(
+                f"head reports alarm bits 0x{reply.alarms:02X} in reply to "
+                f"{sent.hex(' ')}; head stopped, acknowledge_alarm() to go on",
+                reply.alarms,
+            )
 
     def _query(self, opcode: int, timeout_s: float | None = None) -> int:
         sent = p.pelco_extended(self.address, opcode).to_bytes()
@@ -447,7 +484,8 @@ class PelcoDHead:
                 if deadline.expired:
                     raise RigTimeout(
                         f"no {reply_bytes}-byte reply to {sent.hex(' ')} from {self.port!r} "
-                        f"within {timeout_s} s (got {reader.leftover.hex(' ') or 'nothing'})")
+                        f"within {timeout_s} s (got {reader.leftover.hex(' ') or 'nothing'})"
+                    )
             if reader.noise:
                 self.noise_bytes += len(reader.noise)
                 self.protocol_errors.append(f"skipped noise {bytes(reader.noise).hex(' ')}")

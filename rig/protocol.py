@@ -222,8 +222,10 @@ class LineSplitter:
         self._pending += data
         lines = []
         while True:
-            cut = min((i for i in (self._pending.find(b"\n"), self._pending.find(b"\r")) if i >= 0),
-                      default=-1)
+            cut = min(
+                (i for i in (self._pending.find(b"\n"), self._pending.find(b"\r")) if i >= 0),
+                default=-1,
+            )
             if cut < 0:
                 break
             raw = bytes(self._pending[:cut])

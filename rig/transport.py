@@ -71,7 +71,8 @@ class SerialTransport:
                 ) from exc
             except _PORT_ERRORS as exc:
                 raise RigDisconnected(
-                    f"serial port {self.url!r} lost while writing: {exc}") from exc
+                    f"serial port {self.url!r} lost while writing: {exc}"
+                ) from exc
 
     def read(self, max_bytes: int = 4096) -> bytes:
         """Whatever arrived within one read slice (``b""`` if nothing did)."""

@@ -1,6 +1,6 @@
 """``create_app(settings)``: the appliance's FastAPI application.
 
-The store opens and the lab (omnipolar.lab: by default the sim camera following a GRBL
+The store opens and the lab (omnipolar.app.lab: by default the sim camera following a GRBL
 emulator) opens when the app starts, and both close when it stops. ``lab=`` hands in an open
 lab instead (the app does not close it). Every error a client can cause is a 4xx JSON
 ``{"detail": message}``; a 500 is a bug.
@@ -31,11 +31,11 @@ from .settings import Settings, is_loopback
 from .store import Store
 
 log = logging.getLogger("omnipolar.service")
-STATIC_DIR = Path(__file__).resolve().parent / "static"   # shipped inside the wheel package
+STATIC_DIR = Path(__file__).resolve().parent / "static"  # shipped inside the wheel package
 PAGE_HEADERS = {
     # The page loads nothing from elsewhere; inline script and style are not allowed either.
     "Content-Security-Policy": "default-src 'self'; img-src 'self' blob: data:; "
-                               "style-src 'self'; script-src 'self'; frame-ancestors 'none'",
+    "style-src 'self'; script-src 'self'; frame-ancestors 'none'",
     "X-Content-Type-Options": "nosniff",
     "Referrer-Policy": "no-referrer",
 }
@@ -47,12 +47,14 @@ class Context:
     def __init__(self, settings: Settings, lab) -> None:
         self.settings = settings
         self.store: Store | None = None
-        self.devices = Devices(settings.camera_uri, settings.rig_url, settings.home_on_start,
-                               lab=lab)
+        self.devices = Devices(
+            settings.camera_uri, settings.rig_url, settings.home_on_start, lab=lab
+        )
         self.jobs = Jobs(settings.pair_workers)
         self.pairs: Pairs | None = None
-        self.feed = LiveFeed(self._live_image, self._model_rim, settings.stream_fps,
-                             settings.stream_width_px)
+        self.feed = LiveFeed(
+            self._live_image, self._model_rim, settings.stream_fps, settings.stream_width_px
+        )
         self.guard = token_guard(settings.token)
         self.closing = False
         self._rim = (None, None)  # (calibration id, rim pixels)
@@ -67,8 +69,11 @@ class Context:
             camera_id = self.devices.camera_id
             if self.store.current_calibration(camera_id) is None:
                 lab = self.devices.lab
-                source = "sim model (exact)" if getattr(lab, "simulated_camera", False) \
+                source = (
+                    "sim model (exact)"
+                    if getattr(lab, "simulated_camera", False)
                     else "device default (nominal, not calibrated)"
+                )
                 self.store.add_calibration(camera_id, camera_to_model(lab.camera), source)
 
     def stop(self) -> None:
@@ -108,12 +113,13 @@ def create_app(settings: Settings | None = None, *, lab=None) -> FastAPI:
         title="omnipolar",
         version="0.1.0",
         summary="Capture, rig control and two-view epipolar geometry of central catadioptric "
-                "cameras (Svoboda & Pajdla, IJCV 2002)",
+        "cameras (Svoboda & Pajdla, IJCV 2002)",
         description="Pixels are (u, v), u = column, v = row; lengths in mm; angles in degrees "
-                    "where a name ends in _deg; motion X_B = R (X_A - t). Requests that move "
-                    "the rig or change state need `Authorization: Bearer <token>` when the "
-                    "service has a token (always, off loopback).",
-        lifespan=lifespan)
+        "where a name ends in _deg; motion X_B = R (X_A - t). Requests that move "
+        "the rig or change state need `Authorization: Bearer <token>` when the "
+        "service has a token (always, off loopback).",
+        lifespan=lifespan,
+    )
     app.state.ctx = ctx
     app.include_router(build_router(ctx))
     _add_pages(app)
@@ -156,19 +162,18 @@ def _add_error_handlers(app: FastAPI) -> None:
     async def mapped(request: Request, error: Exception) -> JSONResponse:
         status = http_status_of(error)
         if status is None:
-            log.error("unexpected error on %s %s", request.method, request.url.path,
-                      exc_info=error)
+            log.error("unexpected error on %s %s", request.method, request.url.path, exc_info=error)
             return answer(500, f"internal error ({type(error).__name__}); see the service log")
-        return answer(status, getattr(error, "message", None) or str(error)
-                      or type(error).__name__)
+        return answer(status, getattr(error, "message", None) or str(error) or type(error).__name__)
 
     for kind in (Exception, ValueError, OSError, ServiceError):
         app.add_exception_handler(kind, mapped)
 
 
 def _add_limits(app: FastAPI, settings: Settings) -> None:
-    app.add_middleware(BodyLimit, json_bytes=settings.max_request_bytes,
-                       upload_bytes=settings.max_upload_bytes)
+    app.add_middleware(
+        BodyLimit, json_bytes=settings.max_request_bytes, upload_bytes=settings.max_upload_bytes
+    )
 
 
 class BodyTooLarge(StarletteHTTPException):
@@ -192,8 +197,9 @@ class BodyLimit:
         upload = scope["method"] == "POST" and scope["path"].endswith(UPLOAD_PATH_SUFFIX)
         limit = self.upload_bytes if upload else self.json_bytes
         declared = dict(scope["headers"]).get(b"content-length")
-        too_large = JSONResponse({"detail": BodyTooLarge(limit).detail}, status_code=413,
-                                 headers={"Connection": "close"})
+        too_large = JSONResponse(
+            {"detail": BodyTooLarge(limit).detail}, status_code=413, headers={"Connection": "close"}
+        )
         if declared is not None and (not declared.isdigit() or int(declared) > limit):
             return await too_large(scope, receive, send)
         received = 0

@@ -11,15 +11,19 @@ import numpy as np
 
 from .jsonable import jsonable, polyline_json
 
-ELEVATIONS_DEG = tuple(range(-75, 31, 15))   # circles of equal elevation (those imaged)
-AZIMUTHS_DEG = tuple(range(0, 360, 30))      # radial lines of equal azimuth
+ELEVATIONS_DEG = tuple(range(-75, 31, 15))  # circles of equal elevation (those imaged)
+AZIMUTHS_DEG = tuple(range(0, 360, 30))  # radial lines of equal azimuth
 MIN_PIECE_POINTS = 8
 
 
 def _directions(elevation_rad: np.ndarray, azimuth_rad: np.ndarray) -> np.ndarray:
-    return np.column_stack([np.cos(elevation_rad) * np.cos(azimuth_rad),
-                            np.cos(elevation_rad) * np.sin(azimuth_rad),
-                            np.sin(elevation_rad) * np.ones_like(azimuth_rad)])
+    return np.column_stack(
+        [
+            np.cos(elevation_rad) * np.cos(azimuth_rad),
+            np.cos(elevation_rad) * np.sin(azimuth_rad),
+            np.sin(elevation_rad) * np.ones_like(azimuth_rad),
+        ]
+    )
 
 
 def pattern(camera) -> dict:
@@ -27,20 +31,23 @@ def pattern(camera) -> dict:
     azimuth = np.radians(np.arange(0.0, 360.5, 2.0))
     circles = []
     for elevation in ELEVATIONS_DEG:
-        points = camera.project(_directions(np.full_like(azimuth, np.radians(elevation)),
-                                            azimuth))
+        points = camera.project(_directions(np.full_like(azimuth, np.radians(elevation)), azimuth))
         if np.isfinite(points).all(axis=1).sum() >= MIN_PIECE_POINTS:
             circles.append({"elevation_deg": elevation, "points": polyline_json(points)})
     elevation = np.radians(np.arange(-89.0, 89.5, 1.0))
     lines = []
     for azimuth_deg in AZIMUTHS_DEG:
-        points = camera.project(_directions(elevation, np.full_like(elevation,
-                                                                    np.radians(azimuth_deg))))
+        points = camera.project(
+            _directions(elevation, np.full_like(elevation, np.radians(azimuth_deg)))
+        )
         if np.isfinite(points).all(axis=1).sum() >= MIN_PIECE_POINTS:
             lines.append({"azimuth_deg": azimuth_deg, "points": polyline_json(points)})
     rim = camera.rim_pixels(360)
-    return {"rim": polyline_json(np.vstack([rim, rim[:1]])) if len(rim) else [],
-            "elevation_circles": circles, "azimuth_lines": lines}
+    return {
+        "rim": polyline_json(np.vstack([rim, rim[:1]])) if len(rim) else [],
+        "elevation_circles": circles,
+        "azimuth_lines": lines,
+    }
 
 
 def model_rim_circle(camera) -> dict | None:
@@ -49,8 +56,7 @@ def model_rim_circle(camera) -> dict | None:
     if not len(rim):
         return None
     centre = rim.mean(axis=0)
-    return {"center": centre.tolist(),
-            "radius": float(np.mean(np.hypot(*(rim - centre).T)))}
+    return {"center": centre.tolist(), "radius": float(np.mean(np.hypot(*(rim - centre).T)))}
 
 
 def fitted_rim(image: np.ndarray) -> tuple[dict | None, str | None]:
@@ -63,11 +69,15 @@ def fitted_rim(image: np.ndarray) -> tuple[dict | None, str | None]:
         rim = fit_rim(image)
     except Exception as error:  # noqa: BLE001 (see the docstring)
         return None, f"no rim fit: {type(error).__name__}: {error}"
-    return jsonable({"center": np.asarray(rim.center, dtype=float),
-                     "radius": float(rim.radius),
-                     "center_sigma": np.asarray(rim.center_sigma, dtype=float),
-                     "radius_sigma": float(rim.radius_sigma),
-                     "points": len(getattr(rim, "points", ()))}), None
+    return jsonable(
+        {
+            "center": np.asarray(rim.center, dtype=float),
+            "radius": float(rim.radius),
+            "center_sigma": np.asarray(rim.center_sigma, dtype=float),
+            "radius_sigma": float(rim.radius_sigma),
+            "points": len(getattr(rim, "points", ())),
+        }
+    ), None
 
 
 def alignment(image: np.ndarray, camera) -> tuple[dict | None, str | None]:
@@ -78,10 +88,16 @@ def alignment(image: np.ndarray, camera) -> tuple[dict | None, str | None]:
         return None, align
     try:
         report = align(camera, image)
-        answer = {"offset_mm": report.offset_mm, "offset_sigma_mm": report.offset_sigma_mm,
-                  "tilt_deg": report.tilt_deg, "tilt_sigma_deg": report.tilt_sigma_deg,
-                  "advice": list(report.advice), "rim_rms_px": report.rim_rms_px,
-                  "usable": bool(report.usable), "message": report.message}
+        answer = {
+            "offset_mm": report.offset_mm,
+            "offset_sigma_mm": report.offset_sigma_mm,
+            "tilt_deg": report.tilt_deg,
+            "tilt_sigma_deg": report.tilt_sigma_deg,
+            "advice": list(report.advice),
+            "rim_rms_px": report.rim_rms_px,
+            "usable": bool(report.usable),
+            "message": report.message,
+        }
     except Exception as error:  # noqa: BLE001 (optional, see fitted_rim)
         return None, f"alignment failed: {type(error).__name__}: {error}"
     return jsonable(answer), None

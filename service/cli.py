@@ -34,38 +34,67 @@ The token may also come from ${TOKEN_VARIABLE} (keeps it out of the process list
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``serve`` command to the top-level CLI's ``subparsers``."""
-    parser = subparsers.add_parser("serve", help="run the web appliance (page + API)",
-                                   description=DESCRIPTION, epilog=EPILOG,
-                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = subparsers.add_parser(
+        "serve",
+        help="run the web appliance (page + API)",
+        description=DESCRIPTION,
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     _configure(parser)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="omnipolar serve", description=DESCRIPTION,
-                                     epilog=EPILOG,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="omnipolar serve",
+        description=DESCRIPTION,
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     _configure(parser)
     args = parser.parse_args(argv)
     return args.run(args)
 
 
 def _configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--host", default="127.0.0.1",
-                        help="address to bind (default: 127.0.0.1; others need a token)")
+    parser.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address to bind (default: 127.0.0.1; others need a token)",
+    )
     parser.add_argument("--port", type=int, default=8000, help="TCP port (0: any free one)")
-    parser.add_argument("--data", default=None, metavar="DIR",
-                        help="data folder (default: $OMNIPOLAR_DATA, $XDG_DATA_HOME/omnipolar "
-                             "or ~/.local/share/omnipolar)")
-    parser.add_argument("--camera", default=None, metavar="URI",
-                        help="capture URI (default: the sim:// camera following the rig)")
-    parser.add_argument("--rig", default=None, metavar="URL",
-                        help="rig serial port or pyserial URL (default: a GRBL emulator)")
-    parser.add_argument("--token", default=os.environ.get(TOKEN_VARIABLE),
-                        help=f"bearer token, 16+ characters (default: ${TOKEN_VARIABLE})")
-    parser.add_argument("--no-home", action="store_true",
-                        help="do not home the rig at start (an emulated rig homes by default)")
-    parser.add_argument("--log-level", default="info",
-                        choices=("critical", "error", "warning", "info", "debug"))
+    parser.add_argument(
+        "--data",
+        default=None,
+        metavar="DIR",
+        help="data folder (default: $OMNIPOLAR_DATA, $XDG_DATA_HOME/omnipolar "
+        "or ~/.local/share/omnipolar)",
+    )
+    parser.add_argument(
+        "--camera",
+        default=None,
+        metavar="URI",
+        help="capture URI (default: the sim:// camera following the rig)",
+    )
+    parser.add_argument(
+        "--rig",
+        default=None,
+        metavar="URL",
+        help="rig serial port or pyserial URL (default: a GRBL emulator)",
+    )
+    parser.add_argument(
+        "--token",
+        default=os.environ.get(TOKEN_VARIABLE),
+        help=f"bearer token, 16+ characters (default: ${TOKEN_VARIABLE})",
+    )
+    parser.add_argument(
+        "--no-home",
+        action="store_true",
+        help="do not home the rig at start (an emulated rig homes by default)",
+    )
+    parser.add_argument(
+        "--log-level", default="info", choices=("critical", "error", "warning", "info", "debug")
+    )
     parser.set_defaults(run=run, func=run)
 
 
@@ -74,8 +103,13 @@ def run(args: argparse.Namespace) -> int:
 
     from .settings import Settings
 
-    options = {"host": args.host, "port": args.port, "token": args.token or None,
-               "camera_uri": args.camera, "rig_url": args.rig}
+    options = {
+        "host": args.host,
+        "port": args.port,
+        "token": args.token or None,
+        "camera_uri": args.camera,
+        "rig_url": args.rig,
+    }
     if args.data:
         options["data_dir"] = args.data
     if args.no_home:
@@ -89,8 +123,10 @@ def run(args: argparse.Namespace) -> int:
     try:
         sock = bind(settings.host, settings.port)
     except OSError as error:
-        print(f"omnipolar serve: error: cannot listen on {settings.host}:{settings.port}: "
-              f"{error}", file=sys.stderr)
+        print(
+            f"omnipolar serve: error: cannot listen on {settings.host}:{settings.port}: {error}",
+            file=sys.stderr,
+        )
         return 2
     serve(settings, sock, log_level=args.log_level)
     return 0
@@ -125,8 +161,9 @@ def serve(settings, sock: socket.socket, log_level: str = "info") -> None:
     from .app import create_app
 
     app = create_app(settings)
-    config = uvicorn.Config(app, log_level=log_level, timeout_graceful_shutdown=3,
-                            access_log=log_level == "debug")
+    config = uvicorn.Config(
+        app, log_level=log_level, timeout_graceful_shutdown=3, access_log=log_level == "debug"
+    )
     server = uvicorn.Server(config)
     print(f"omnipolar serve: data in {settings.data_dir}", file=sys.stderr, flush=True)
     original_startup = server.startup

@@ -16,17 +16,18 @@ log = logging.getLogger("omnipolar.service")
 
 
 class Devices:
-    """Owns the Lab (omnipolar.lab) or the reason it could not be opened."""
+    """Owns the Lab (omnipolar.app.lab) or the reason it could not be opened."""
 
-    def __init__(self, camera_uri: str | None, rig_url: str | None,
-                 home_on_start: bool | None, lab=None) -> None:
+    def __init__(
+        self, camera_uri: str | None, rig_url: str | None, home_on_start: bool | None, lab=None
+    ) -> None:
         self._camera_uri = camera_uri
         self._rig_url = rig_url
         self._home_on_start = rig_url is None if home_on_start is None else home_on_start
         self._lab = lab
         self._owns_lab = lab is None
         self.error: str | None = None
-        self.image_size_px: list[int] | None = None   # (width, height) of the camera's frames
+        self.image_size_px: list[int] | None = None  # (width, height) of the camera's frames
         self._open_lock = threading.Lock()
         if lab is not None:
             height, width = lab.live_frame().shape
@@ -37,7 +38,7 @@ class Devices:
             if self._lab is not None:
                 return
             try:
-                from omnipolar.lab import open_lab
+                from omnipolar.app.lab import open_lab
 
                 self._lab = open_lab(camera_uri=self._camera_uri, rig_url=self._rig_url)
                 if self._home_on_start:

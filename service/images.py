@@ -28,8 +28,9 @@ def decode_png(data: bytes, max_side_px: int) -> np.ndarray:
         with Image.open(io.BytesIO(data), formats=["PNG"]) as picture:
             width, height = picture.size
             if width > max_side_px or height > max_side_px:
-                raise ImageError(f"image is {width}x{height} px; the limit is {max_side_px} px "
-                                 "a side")
+                raise ImageError(
+                    f"image is {width}x{height} px; the limit is {max_side_px} px a side"
+                )
             if width < 16 or height < 16:
                 raise ImageError(f"image is {width}x{height} px; at least 16 px a side needed")
             picture.load()
@@ -47,8 +48,9 @@ def check_gray(image: np.ndarray) -> None:
         raise ValueError(f"expected a (H, W) uint8 image, got shape {shape} dtype {dtype}")
 
 
-def encode_live_jpeg(image: np.ndarray, width_px: int, overlays: list[tuple[np.ndarray, str]],
-                     quality: int = 80) -> bytes:
+def encode_live_jpeg(
+    image: np.ndarray, width_px: int, overlays: list[tuple[np.ndarray, str]], quality: int = 80
+) -> bytes:
     """The live view: ``image`` scaled to ``width_px``, with polylines (M, 2) in the original
     image's pixels drawn in the named colours (NaN rows break a line)."""
     check_gray(image)

@@ -15,7 +15,7 @@ from concurrent.futures import ThreadPoolExecutor
 from .store import new_id
 
 log = logging.getLogger("omnipolar.service")
-KEEP_FINISHED = 1000   # finished jobs remembered for polling
+KEEP_FINISHED = 1000  # finished jobs remembered for polling
 
 
 class Job:
@@ -32,10 +32,17 @@ class Job:
         self.version = 0
 
     def as_dict(self) -> dict:
-        return {"id": self.id, "kind": self.kind, "subject_id": self.subject_id,
-                "state": self.state, "stage": self.stage, "progress": self.progress,
-                "error": self.error, "created_ns": self.created_ns,
-                "finished_ns": self.finished_ns}
+        return {
+            "id": self.id,
+            "kind": self.kind,
+            "subject_id": self.subject_id,
+            "state": self.state,
+            "stage": self.stage,
+            "progress": self.progress,
+            "error": self.error,
+            "created_ns": self.created_ns,
+            "finished_ns": self.finished_ns,
+        }
 
 
 class Jobs:
@@ -80,8 +87,9 @@ class Jobs:
 
     def _run(self, job: Job, work, on_error) -> None:
         def report(stage: str, progress: float) -> None:
-            self._update(job, state="running", stage=stage,
-                         progress=max(job.progress, min(1.0, progress)))
+            self._update(
+                job, state="running", stage=stage, progress=max(job.progress, min(1.0, progress))
+            )
 
         report("starting", 0.0)
         try:
@@ -94,14 +102,15 @@ class Jobs:
             try:
                 on_error(message)
             finally:
-                self._update(job, state="failed", stage="failed", error=message,
-                             finished_ns=time.time_ns())
+                self._update(
+                    job, state="failed", stage="failed", error=message, finished_ns=time.time_ns()
+                )
             return
         self._update(job, state="done", stage="done", progress=1.0, finished_ns=time.time_ns())
 
     def _forget_old(self) -> None:
         finished = [j for j in self._jobs.values() if j.finished_ns is not None]
-        for job in sorted(finished, key=lambda j: j.finished_ns)[:-KEEP_FINISHED or None]:
+        for job in sorted(finished, key=lambda j: j.finished_ns)[: -KEEP_FINISHED or None]:
             if len(self._jobs) <= KEEP_FINISHED:
                 break
             del self._jobs[job.id]

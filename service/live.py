@@ -15,7 +15,7 @@ from . import images
 from .calibration_view import fitted_rim
 
 log = logging.getLogger("omnipolar.service")
-IDLE_STOP_S = 5.0          # the grabber stops this long after the last client asked
+IDLE_STOP_S = 5.0  # the grabber stops this long after the last client asked
 FIT_PERIOD_S = 1.0
 
 
@@ -33,8 +33,8 @@ class LiveFeed:
     """Latest JPEG of the live view; ``get(after)`` waits for one newer than ``after``."""
 
     def __init__(self, grab, model_rim, fps: float, width_px: int) -> None:
-        self._grab = grab              # () -> (H, W) uint8
-        self._model_rim = model_rim    # () -> (M, 2) rim pixels of the calibration in use
+        self._grab = grab  # () -> (H, W) uint8
+        self._model_rim = model_rim  # () -> (M, 2) rim pixels of the calibration in use
         self._period_s = 1.0 / fps
         self._width_px = width_px
         self._cond = threading.Condition()

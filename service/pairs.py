@@ -4,7 +4,6 @@ only finds the frames, the cameras and the rig's motion that go with a pair."""
 
 from __future__ import annotations
 
-import math
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -12,6 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 
 import omnipolar as op
+from omnipolar.metrics import angle_deg as direction_error_deg
+from omnipolar.metrics import rotation_error_deg
 
 from .cameras import camera_from_model
 from .errors import Conflict, DeviceUnavailable, NotFound, Unprocessable
@@ -25,21 +26,9 @@ class _PairGeometry:
     E: np.ndarray
     R: np.ndarray
     t: np.ndarray
-    cameras: tuple            # (camera A, camera B)
-    sizes: tuple              # ((W, H) of A, (W, H) of B)
-    epipoles: tuple           # ((2,2) in A, (2,2) in B)
-
-
-def rotation_error_deg(R_est: np.ndarray, R_true: np.ndarray) -> float:
-    cosine = (np.trace(R_est.T @ R_true) - 1.0) / 2.0
-    return math.degrees(math.acos(min(1.0, max(-1.0, cosine))))
-
-
-def direction_error_deg(a: np.ndarray, b: np.ndarray) -> float:
-    norm = np.linalg.norm(a) * np.linalg.norm(b)
-    if norm == 0.0:
-        return float("nan")
-    return math.degrees(math.acos(min(1.0, max(-1.0, float(np.dot(a, b) / norm)))))
+    cameras: tuple  # (camera A, camera B)
+    sizes: tuple  # ((W, H) of A, (W, H) of B)
+    epipoles: tuple  # ((2,2) in A, (2,2) in B)
 
 
 class Pairs:
@@ -65,8 +54,14 @@ class Pairs:
 
     # --- submitting ----------------------------------------------------------------------
 
-    def submit(self, session_id: str, frame_a_id: str, frame_b_id: str,
-               points: list | None, matches: dict | None) -> tuple[dict, dict]:
+    def submit(
+        self,
+        session_id: str,
+        frame_a_id: str,
+        frame_b_id: str,
+        points: list | None,
+        matches: dict | None,
+    ) -> tuple[dict, dict]:
         """Check the request, record the pair (queued) and start its job: (pair, job)."""
         if self._store.get_session(session_id) is None:
             raise NotFound(f"no session {session_id}")
@@ -88,7 +83,8 @@ class Pairs:
                 raise Conflict(
                     f"the frames come from two different cameras ({frame_a['camera_id']!r}, "
                     f"{frame_b['camera_id']!r}) and {missing[0]!r} has no calibration: "
-                    "PUT /api/calibration for it first")
+                    "PUT /api/calibration for it first"
+                )
             raise Conflict(f"camera {missing[0]!r} has no calibration: PUT /api/calibration")
         if points is not None:
             _check_inside(np.asarray(points, dtype=float), frame_a, "points")
@@ -96,21 +92,25 @@ class Pairs:
             u_a = np.asarray(matches["u_a"], dtype=float)
             u_b = np.asarray(matches["u_b"], dtype=float)
             if u_a.shape != u_b.shape:
-                raise Unprocessable(f"matches: u_a has {len(u_a)} pixels, u_b {len(u_b)}; "
-                                    "they must pair up")
+                raise Unprocessable(
+                    f"matches: u_a has {len(u_a)} pixels, u_b {len(u_b)}; they must pair up"
+                )
             _check_inside(u_a, frame_a, "matches.u_a")
             _check_inside(u_b, frame_b, "matches.u_b")
         try:
             from omnipolar import pipeline
         except ImportError as error:
             raise DeviceUnavailable(f"the pair pipeline is not installed ({error})") from None
-        request = {"frame_a": frame_a_id, "frame_b": frame_b_id, "points": points,
-                   "matches": matches}
+        request = {
+            "frame_a": frame_a_id,
+            "frame_b": frame_b_id,
+            "points": points,
+            "matches": matches,
+        }
         pair = self._store.create_pair(session_id, frame_a_id, frame_b_id, request)
 
         def work(report) -> None:
-            self._compute(pipeline, pair["id"], frame_a, frame_b, cameras, points, matches,
-                          report)
+            self._compute(pipeline, pair["id"], frame_a, frame_b, cameras, points, matches, report)
 
         def failed(message: str) -> None:
             self._store.set_pair_state(pair["id"], "failed", error=message)
@@ -118,8 +118,9 @@ class Pairs:
         job = self._jobs.submit("pair", pair["id"], work, failed)
         return pair, job.as_dict()
 
-    def _compute(self, pipeline, pair_id, frame_a, frame_b, cameras, points, matches,
-                 report) -> None:
+    def _compute(
+        self, pipeline, pair_id, frame_a, frame_b, cameras, points, matches, report
+    ) -> None:
         self._store.set_pair_state(pair_id, "running")
         report("loading frames", 0.05)
         image_a = self._store.frame_image(frame_a["id"])
@@ -127,12 +128,19 @@ class Pairs:
         report("features", 0.15)
         manual = None
         if matches is not None:
-            manual = (np.asarray(matches["u_a"], dtype=float),
-                      np.asarray(matches["u_b"], dtype=float))
+            manual = (
+                np.asarray(matches["u_a"], dtype=float),
+                np.asarray(matches["u_b"], dtype=float),
+            )
         result = pipeline.estimate_pair(
-            image_a, image_b, cameras[0], cameras[1], matches=manual,
+            image_a,
+            image_b,
+            cameras[0],
+            cameras[1],
+            matches=manual,
             points=None if points is None else np.asarray(points, dtype=float),
-            progress=lambda stage, fraction: report(stage, 0.15 + 0.7 * fraction)).to_dict()
+            progress=lambda stage, fraction: report(stage, 0.15 + 0.7 * fraction),
+        ).to_dict()
         report("storing", 0.9)
         result = jsonable(result)
         result["rig"] = self._rig_truth(frame_a, frame_b, result)
@@ -140,15 +148,21 @@ class Pairs:
 
     def _rig_truth(self, frame_a: dict, frame_b: dict, result: dict) -> dict | None:
         """The motion the rig reports between the two frames, and the estimate's errors."""
-        if not (frame_a["position"] and frame_b["position"]
-                and frame_a["camera_id"] == frame_b["camera_id"] == self._devices.camera_id
-                and self._devices.available):
+        if not (
+            frame_a["position"]
+            and frame_b["position"]
+            and frame_a["camera_id"] == frame_b["camera_id"] == self._devices.camera_id
+            and self._devices.available
+        ):
             return None
         R, t = self._devices.lab.rig_motion(frame_a["position"], frame_b["position"])
         R, t = np.asarray(R, dtype=float), np.asarray(t, dtype=float)
-        truth = {"R": R.tolist(), "t_mm": t.tolist(),
-                 "t_unit": (t / np.linalg.norm(t)).tolist() if np.linalg.norm(t) else None,
-                 "rotation_deg": rotation_error_deg(R, np.eye(3))}
+        truth = {
+            "R": R.tolist(),
+            "t_mm": t.tolist(),
+            "t_unit": (t / np.linalg.norm(t)).tolist() if np.linalg.norm(t) else None,
+            "rotation_deg": rotation_error_deg(R, np.eye(3)),
+        }
         if result.get("R") is not None and result.get("t") is not None:
             R_est, t_est = np.asarray(result["R"], float), np.asarray(result["t"], float)
             truth["rotation_error_deg"] = rotation_error_deg(R_est, R)
@@ -164,8 +178,9 @@ class Pairs:
         index = 0 if source == "a" else 1
         width, height = geometry.sizes[index]
         if not (0.0 <= u <= width - 1 and 0.0 <= v <= height - 1):
-            raise Unprocessable(f"pixel ({u}, {v}) lies outside image {source.upper()} "
-                                f"({width}x{height} px)")
+            raise Unprocessable(
+                f"pixel ({u}, {v}) lies outside image {source.upper()} ({width}x{height} px)"
+            )
         if index == 0:
             E, R, t = geometry.E, geometry.R, geometry.t
             cam_from, cam_to = geometry.cameras
@@ -175,15 +190,23 @@ class Pairs:
         pixel = np.array([u, v], dtype=float)
         conic = op.epipolar_conic(E, pixel, cam_from, cam_to)
         if not np.all(np.isfinite(conic)):
-            raise Unprocessable(f"pixel ({u}, {v}) is not imaged by camera {source.upper()} "
-                                "(outside its mirror): it has no epipolar conic")
+            raise Unprocessable(
+                f"pixel ({u}, {v}) is not imaged by camera {source.upper()} "
+                "(outside its mirror): it has no epipolar conic"
+            )
         arc = op.epipolar_arc(E, pixel, cam_from, cam_to, R=R, t=t)
         target = "b" if index == 0 else "a"
-        return {"pair_id": pair_id, "source": source, "target": target, "u": [u, v],
-                "conic": conic.tolist(), "kind": op.conic_kind(conic),
-                "arc": polyline_json(arc),
-                "epipoles_source": jsonable(geometry.epipoles[index]),
-                "epipoles_target": jsonable(geometry.epipoles[1 - index])}
+        return {
+            "pair_id": pair_id,
+            "source": source,
+            "target": target,
+            "u": [u, v],
+            "conic": conic.tolist(),
+            "kind": op.conic_kind(conic),
+            "arc": polyline_json(arc),
+            "epipoles_source": jsonable(geometry.epipoles[index]),
+            "epipoles_target": jsonable(geometry.epipoles[1 - index]),
+        }
 
     def _geometry(self, pair_id: str) -> _PairGeometry:
         with self._cache_lock:
@@ -203,9 +226,13 @@ class Pairs:
         cameras = tuple(self.camera_of(f) for f in frames)
         E = np.asarray(result["E"], dtype=float)
         geometry = _PairGeometry(
-            E=E, R=np.asarray(result["R"], dtype=float), t=np.asarray(result["t"], dtype=float),
-            cameras=cameras, sizes=tuple((f["width"], f["height"]) for f in frames),
-            epipoles=op.epipoles(E, *cameras))
+            E=E,
+            R=np.asarray(result["R"], dtype=float),
+            t=np.asarray(result["t"], dtype=float),
+            cameras=cameras,
+            sizes=tuple((f["width"], f["height"]) for f in frames),
+            epipoles=op.epipoles(E, *cameras),
+        )
         with self._cache_lock:
             self._cache[pair_id] = geometry
             while len(self._cache) > CACHE_PAIRS:
@@ -217,9 +244,15 @@ def _check_inside(pixels: np.ndarray, frame: dict, label: str) -> None:
     if pixels.size == 0:
         return
     width, height = frame["width"], frame["height"]
-    outside = ~((pixels[:, 0] >= 0) & (pixels[:, 0] <= width - 1)
-                & (pixels[:, 1] >= 0) & (pixels[:, 1] <= height - 1))
+    outside = ~(
+        (pixels[:, 0] >= 0)
+        & (pixels[:, 0] <= width - 1)
+        & (pixels[:, 1] >= 0)
+        & (pixels[:, 1] <= height - 1)
+    )
     if outside.any():
         k = int(np.flatnonzero(outside)[0])
-        raise Unprocessable(f"{label}[{k}] = {pixels[k].tolist()} lies outside the "
-                            f"{width}x{height} px frame {frame['id']}")
+        raise Unprocessable(
+            f"{label}[{k}] = {pixels[k].tolist()} lies outside the "
+            f"{width}x{height} px frame {frame['id']}"
+        )

@@ -9,11 +9,15 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from omnipolar.cameras import CAMERA_MODELS
+
 from .store import ID_PATTERN
 
 Id = Annotated[str, Field(pattern=ID_PATTERN, description="an id: 32 lowercase hex digits")]
-Pixel = Annotated[list[float], Field(min_length=2, max_length=2,
-                                     description="pixels, (u, v), u = column, v = row")]
+Pixel = Annotated[
+    list[float],
+    Field(min_length=2, max_length=2, description="pixels, (u, v), u = column, v = row"),
+]
 Row3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 Matrix3 = Annotated[list[Row3], Field(min_length=3, max_length=3, description="3x3, row-major")]
 Vector3 = Annotated[list[float], Field(min_length=3, max_length=3)]
@@ -29,16 +33,20 @@ class ErrorOut(BaseModel):
 
 # --- devices ---------------------------------------------------------------------------------
 
+
 class CameraModel(Request):
     """A camera: mirror, intrinsics K (pixels), camera-to-mirror rotation Rc and mirror rim."""
 
-    model: Literal["hyperbolic", "elliptic", "parabolic", "unified"]
+    model: Literal[CAMERA_MODELS]
     mirror_params: list[float] = Field(
-        min_length=1, max_length=2,
-        description="(a, b) mm for hyperbolic / elliptic, (b,) mm for parabolic, (xi,) unified")
+        min_length=1,
+        max_length=2,
+        description="(a, b) mm for hyperbolic / elliptic, (b,) mm for parabolic, (xi,) unified",
+    )
     K: Matrix3 = Field(description="intrinsics, pixels: [[fu, s, u0], [0, fv, v0], [0, 0, 1]]")
-    Rc: Matrix3 | None = Field(None, description="camera-to-mirror rotation (None: identity; "
-                                                 "must be None for unified)")
+    Rc: Matrix3 | None = Field(
+        None, description="camera-to-mirror rotation (None: identity; must be None for unified)"
+    )
     rim_radius_mm: float | None = Field(None, gt=0, description="radius of the mirror rim, mm")
 
 
@@ -47,7 +55,8 @@ class RigOut(BaseModel):
     state: str = Field(description="idle, moving, homing, alarm, unknown, ...")
     position_known: bool
     position: dict[str, float] | None = Field(
-        description="axis values, unit in the name: rail_mm (mm), turntable_deg (degrees)")
+        description="axis values, unit in the name: rail_mm (mm), turntable_deg (degrees)"
+    )
 
 
 class DevicesOut(BaseModel):
@@ -59,10 +68,13 @@ class DevicesOut(BaseModel):
     rig: RigOut | None
     calibration: dict[str, Any] | None = Field(description="the calibration in use, if any")
     rim_px: list[Pixel] | None = Field(
-        None, description="the mirror rim of the calibration in use, pixels (u, v) of a full frame")
+        None, description="the mirror rim of the calibration in use, pixels (u, v) of a full frame"
+    )
     fitted_rim: dict[str, Any] | None = Field(
-        None, description="the rim fitted to the live image (omnipolar.calib): center (u, v) px, "
-                          "radius px, sigmas; None when calib has no fit_rim")
+        None,
+        description="the rim fitted to the live image (omnipolar.calib): center (u, v) px, "
+        "radius px, sigmas; None when calib has no fit_rim",
+    )
     image_size_px: list[int] | None = Field(None, description="(width, height) of a frame")
 
 
@@ -79,6 +91,7 @@ class MoveIn(Request):
 
 # --- sessions and frames ---------------------------------------------------------------------
 
+
 class SessionIn(Request):
     name: str = Field("session", min_length=1, max_length=200, description="a label")
 
@@ -93,7 +106,8 @@ class FrameOut(BaseModel):
     height: int = Field(description="pixels")
     file_bytes: int = Field(description="size of its PNG file, bytes")
     position: dict[str, float] | None = Field(
-        description="rig position when it was taken (rail_mm, turntable_deg)")
+        description="rig position when it was taken (rail_mm, turntable_deg)"
+    )
     timestamp_ns: int | None = Field(description="exposure time, CLOCK_MONOTONIC ns")
     source: str = Field(description="'capture' (the lab camera) or 'upload'")
     created_ns: int = Field(description="when it was stored, Unix time ns")
@@ -131,6 +145,7 @@ class CaptureIn(Request):
 
 # --- pairs -----------------------------------------------------------------------------------
 
+
 class MatchesIn(Request):
     u_a: list[Pixel] = Field(description="(N, 2) pixels (u, v) in image A")
     u_b: list[Pixel] = Field(description="(N, 2) pixels (u, v) in image B, paired with u_a")
@@ -140,9 +155,11 @@ class PairIn(Request):
     frame_a: Id
     frame_b: Id
     points: list[Pixel] | None = Field(
-        None, description="(M, 2) pixels (u, v) of image A whose conics and arcs in B to return")
+        None, description="(M, 2) pixels (u, v) of image A whose conics and arcs in B to return"
+    )
     matches: MatchesIn | None = Field(
-        None, description="manual correspondences; skips feature matching")
+        None, description="manual correspondences; skips feature matching"
+    )
 
 
 class JobOut(BaseModel):
@@ -172,13 +189,14 @@ class PairOut(BaseModel):
     request: dict[str, Any]
     result: dict[str, Any] | None = Field(
         description="the pipeline's result: E, R (3x3), t (unit 3-vector, X_B = R (X_A - t)), "
-                    "inliers (N booleans), matches, num_inliers, u_a, u_b ((N, 2) px), "
-                    "residuals_px, median_residual_px, epipoles_a, epipoles_b ((2, 2) px, null "
-                    "rows not imaged), conics ((M, 3, 3)), arcs (polylines of [u, v] px, null "
-                    "= break), covariance (5x5), sigma_rotation_deg, sigma_translation_deg, "
-                    "timings_ms; and rig: the rig's motion R, t_mm, t_unit with "
-                    "rotation_error_deg and translation_error_deg of the estimate (null when "
-                    "the frames were not both taken by the lab)")
+        "inliers (N booleans), matches, num_inliers, u_a, u_b ((N, 2) px), "
+        "residuals_px, median_residual_px, epipoles_a, epipoles_b ((2, 2) px, null "
+        "rows not imaged), conics ((M, 3, 3)), arcs (polylines of [u, v] px, null "
+        "= break), covariance (5x5), sigma_rotation_deg, sigma_translation_deg, "
+        "timings_ms; and rig: the rig's motion R, t_mm, t_unit with "
+        "rotation_error_deg and translation_error_deg of the estimate (null when "
+        "the frames were not both taken by the lab)"
+    )
     created_ns: int
     finished_ns: int | None
 
@@ -188,26 +206,37 @@ class ConicOut(BaseModel):
     source: Literal["a", "b"] = Field(description="image the pixel was clicked in")
     target: Literal["a", "b"] = Field(description="image the conic lies in")
     u: Pixel
-    conic: Matrix3 = Field(description="C with [u v 1] C [u v 1]^T = 0 in the target image, "
-                                       "pixels; symmetric, unit Frobenius norm")
+    conic: Matrix3 = Field(
+        description="C with [u v 1] C [u v 1]^T = 0 in the target image, "
+        "pixels; symmetric, unit Frobenius norm"
+    )
     kind: str = Field(description="ellipse, hyperbola, parabola, lines, empty, ...")
     arc: list[Pixel | None] = Field(
         description="the physical arc (positive depth in both cameras) in the target image: "
-                    "pixels (u, v); null marks a break")
-    epipoles_source: list[Pixel | None] = Field(description="(2, 2) epipoles in the source "
-                                                            "image, pixels; null: not imaged")
-    epipoles_target: list[Pixel | None] = Field(description="(2, 2) epipoles in the target "
-                                                            "image, pixels; null: not imaged")
+        "pixels (u, v); null marks a break"
+    )
+    epipoles_source: list[Pixel | None] = Field(
+        description="(2, 2) epipoles in the source image, pixels; null: not imaged"
+    )
+    epipoles_target: list[Pixel | None] = Field(
+        description="(2, 2) epipoles in the target image, pixels; null: not imaged"
+    )
 
 
 # --- calibration -----------------------------------------------------------------------------
 
+
 class CalibrationIn(Request):
-    camera_id: str | None = Field(None, min_length=1, max_length=300,
-                                  description="the camera it is for (default: the lab camera)")
+    camera_id: str | None = Field(
+        None,
+        min_length=1,
+        max_length=300,
+        description="the camera it is for (default: the lab camera)",
+    )
     model: CameraModel
-    source: str = Field("user", min_length=1, max_length=200,
-                        description="where it comes from (user, calib, ...)")
+    source: str = Field(
+        "user", min_length=1, max_length=200, description="where it comes from (user, calib, ...)"
+    )
 
 
 class CalibrationOut(BaseModel):

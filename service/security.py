@@ -74,8 +74,9 @@ class OriginGuard:
         if unsafe and origin and origin != "null":
             parts = urlsplit(origin)
             if parts.netloc != host:
-                return await _refuse(scope, send, 403,
-                                     f"cross-origin request from {origin!r} refused")
+                return await _refuse(
+                    scope, send, 403, f"cross-origin request from {origin!r} refused"
+                )
         elif unsafe and origin == "null":
             return await _refuse(scope, send, 403, "request from an opaque origin refused")
         await self.app(scope, receive, send)

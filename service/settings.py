@@ -34,18 +34,25 @@ class Settings(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    data_dir: Path = Field(default_factory=default_data_dir,
-                           description="folder of the SQLite database and the frame files")
+    data_dir: Path = Field(
+        default_factory=default_data_dir,
+        description="folder of the SQLite database and the frame files",
+    )
     host: str = Field("127.0.0.1", description="address the server binds")
     port: int = Field(8000, ge=0, le=65535, description="TCP port (0: any free port)")
-    token: str | None = Field(None, min_length=16,
-                              description="bearer token required by every request that moves "
-                                          "the rig or changes state (required off loopback)")
+    token: str | None = Field(
+        None,
+        min_length=16,
+        description="bearer token required by every request that moves "
+        "the rig or changes state (required off loopback)",
+    )
     camera_uri: str | None = Field(None, description="capture URI; None: the sim:// camera")
-    rig_url: str | None = Field(None, description="rig serial port / pyserial URL; None: a GRBL "
-                                                  "emulator on a pty")
-    home_on_start: bool | None = Field(None, description="home the rig when the lab opens; "
-                                                         "None: only an emulated rig")
+    rig_url: str | None = Field(
+        None, description="rig serial port / pyserial URL; None: a GRBL emulator on a pty"
+    )
+    home_on_start: bool | None = Field(
+        None, description="home the rig when the lab opens; None: only an emulated rig"
+    )
     max_request_bytes: int = Field(1 << 20, gt=0, description="largest JSON body, bytes")
     max_upload_bytes: int = Field(32 << 20, gt=0, description="largest uploaded frame, bytes")
     max_image_side_px: int = Field(4096, gt=0, description="largest frame width or height, px")
@@ -58,7 +65,9 @@ class Settings(BaseModel):
     @model_validator(mode="after")
     def _token_off_loopback(self) -> Settings:
         if not is_loopback(self.host) and not self.token:
-            raise ValueError(f"host {self.host!r} is not a loopback address: give a token "
-                             "(--token, at least 16 characters) so that only its holder can "
-                             "move the rig or change state")
+            raise ValueError(
+                f"host {self.host!r} is not a loopback address: give a token "
+                "(--token, at least 16 characters) so that only its holder can "
+                "move the rig or change state"
+            )
         return self

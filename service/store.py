@@ -85,8 +85,12 @@ class Store:
             self._lock_file.close()
             raise StoreBusy(f"another process is using the data folder {self.data_dir}") from None
         self._lock = threading.RLock()
-        self._db = sqlite3.connect(self.data_dir / "omnipolar.sqlite3", check_same_thread=False,
-                                   isolation_level=None, timeout=10.0)
+        self._db = sqlite3.connect(
+            self.data_dir / "omnipolar.sqlite3",
+            check_same_thread=False,
+            isolation_level=None,
+            timeout=10.0,
+        )
         self._db.row_factory = sqlite3.Row
         self._db.execute("PRAGMA journal_mode=WAL")
         self._db.execute("PRAGMA synchronous=FULL")  # a commit survives a power cut too
@@ -146,7 +150,9 @@ class Store:
                 interrupted = db.execute(
                     "UPDATE pairs SET state='failed', error='interrupted: the service stopped "
                     "while computing this pair', finished_ns=? WHERE state IN "
-                    "('queued','running')", (time.time_ns(),)).rowcount
+                    "('queued','running')",
+                    (time.time_ns(),),
+                ).rowcount
             if temps or orphans:
                 files.fsync_dir(self.frames_dir)
             return {"temp_files": temps, "orphan_files": orphans, "interrupted_pairs": interrupted}
@@ -159,7 +165,8 @@ class Store:
             check = self._db.execute("PRAGMA integrity_check").fetchone()[0]
             rows = self._db.execute("SELECT * FROM frames").fetchall()
             results = self._db.execute(
-                "SELECT id, result_json FROM pairs WHERE state='done'").fetchall()
+                "SELECT id, result_json FROM pairs WHERE state='done'"
+            ).fetchall()
         if check != "ok":
             problems.append(f"sqlite integrity_check: {check}")
         for row in rows:
@@ -193,7 +200,8 @@ class Store:
         rows = self._query(
             "SELECT s.*, (SELECT COUNT(*) FROM frames f WHERE f.session_id = s.id) AS frames, "
             "(SELECT COUNT(*) FROM pairs p WHERE p.session_id = s.id) AS pairs "
-            "FROM sessions s ORDER BY created_ns")
+            "FROM sessions s ORDER BY created_ns"
+        )
         return [dict(row) for row in rows]
 
     def get_session(self, session_id: str) -> dict | None:
@@ -201,10 +209,18 @@ class Store:
         if not rows:
             return None
         session = dict(rows[0])
-        session["frames"] = [self._frame_dict(r) for r in self._query(
-            "SELECT * FROM frames WHERE session_id=? ORDER BY created_ns", (session_id,))]
-        session["pairs"] = [self._pair_summary(r) for r in self._query(
-            "SELECT * FROM pairs WHERE session_id=? ORDER BY created_ns", (session_id,))]
+        session["frames"] = [
+            self._frame_dict(r)
+            for r in self._query(
+                "SELECT * FROM frames WHERE session_id=? ORDER BY created_ns", (session_id,)
+            )
+        ]
+        session["pairs"] = [
+            self._pair_summary(r)
+            for r in self._query(
+                "SELECT * FROM pairs WHERE session_id=? ORDER BY created_ns", (session_id,)
+            )
+        ]
         return session
 
     # --- frames --------------------------------------------------------------------------
@@ -214,24 +230,45 @@ class Store:
             raise ValueError(f"frame id must be 32 hex digits, got {frame_id!r}")
         return self.frames_dir / f"{frame_id}.png"
 
-    def add_frame(self, session_id: str, image: np.ndarray, *, role: str, camera_id: str,
-                  calibration_id: str | None, position: dict | None, timestamp_ns: int | None,
-                  source: str) -> dict:
+    def add_frame(
+        self,
+        session_id: str,
+        image: np.ndarray,
+        *,
+        role: str,
+        camera_id: str,
+        calibration_id: str | None,
+        position: dict | None,
+        timestamp_ns: int | None,
+        source: str,
+    ) -> dict:
         """Store ``image`` as a PNG file, then commit its row (see the module docstring)."""
         data = images.encode_png(image)
         frame_id = new_id()
         files.write_atomic(self.frame_path(frame_id), data)
-        row = {"id": frame_id, "session_id": session_id, "role": role, "camera_id": camera_id,
-               "calibration_id": calibration_id, "width": int(image.shape[1]),
-               "height": int(image.shape[0]), "file_bytes": len(data),
-               "sha256": hashlib.sha256(data).hexdigest(),
-               "position_json": json.dumps(position) if position is not None else None,
-               "timestamp_ns": timestamp_ns, "source": source, "created_ns": time.time_ns()}
+        row = {
+            "id": frame_id,
+            "session_id": session_id,
+            "role": role,
+            "camera_id": camera_id,
+            "calibration_id": calibration_id,
+            "width": int(image.shape[1]),
+            "height": int(image.shape[0]),
+            "file_bytes": len(data),
+            "sha256": hashlib.sha256(data).hexdigest(),
+            "position_json": json.dumps(position) if position is not None else None,
+            "timestamp_ns": timestamp_ns,
+            "source": source,
+            "created_ns": time.time_ns(),
+        }
         try:
             with self._transaction() as db:
-                db.execute("INSERT INTO frames VALUES (:id, :session_id, :role, :camera_id, "
-                           ":calibration_id, :width, :height, :file_bytes, :sha256, "
-                           ":position_json, :timestamp_ns, :source, :created_ns)", row)
+                db.execute(
+                    "INSERT INTO frames VALUES (:id, :session_id, :role, :camera_id, "
+                    ":calibration_id, :width, :height, :file_bytes, :sha256, "
+                    ":position_json, :timestamp_ns, :source, :created_ns)",
+                    row,
+                )
         except BaseException:
             self.frame_path(frame_id).unlink(missing_ok=True)
             raise
@@ -265,17 +302,28 @@ class Store:
     # --- calibrations --------------------------------------------------------------------
 
     def add_calibration(self, camera_id: str, model: dict, source: str) -> dict:
-        row = {"id": new_id(), "camera_id": camera_id, "model_json": json.dumps(model),
-               "source": source, "created_ns": time.time_ns()}
+        row = {
+            "id": new_id(),
+            "camera_id": camera_id,
+            "model_json": json.dumps(model),
+            "source": source,
+            "created_ns": time.time_ns(),
+        }
         with self._transaction() as db:
-            db.execute("INSERT INTO calibrations VALUES (:id, :camera_id, :model_json, "
-                       ":source, :created_ns)", row)
+            db.execute(
+                "INSERT INTO calibrations VALUES (:id, :camera_id, :model_json, "
+                ":source, :created_ns)",
+                row,
+            )
         return self._calibration_dict(row)
 
     def current_calibration(self, camera_id: str) -> dict | None:
         """The newest calibration of ``camera_id``: the one in use."""
-        rows = self._query("SELECT * FROM calibrations WHERE camera_id=? "
-                           "ORDER BY created_ns DESC, rowid DESC LIMIT 1", (camera_id,))
+        rows = self._query(
+            "SELECT * FROM calibrations WHERE camera_id=? "
+            "ORDER BY created_ns DESC, rowid DESC LIMIT 1",
+            (camera_id,),
+        )
         return self._calibration_dict(rows[0]) if rows else None
 
     def get_calibration(self, calibration_id: str) -> dict | None:
@@ -291,24 +339,38 @@ class Store:
     # --- pairs ---------------------------------------------------------------------------
 
     def create_pair(self, session_id: str, frame_a: str, frame_b: str, request: dict) -> dict:
-        row = {"id": new_id(), "session_id": session_id, "frame_a": frame_a,
-               "frame_b": frame_b, "state": "queued", "request_json": json.dumps(request),
-               "result_json": None, "error": None, "created_ns": time.time_ns(),
-               "finished_ns": None}
+        row = {
+            "id": new_id(),
+            "session_id": session_id,
+            "frame_a": frame_a,
+            "frame_b": frame_b,
+            "state": "queued",
+            "request_json": json.dumps(request),
+            "result_json": None,
+            "error": None,
+            "created_ns": time.time_ns(),
+            "finished_ns": None,
+        }
         with self._transaction() as db:
-            db.execute("INSERT INTO pairs VALUES (:id, :session_id, :frame_a, :frame_b, :state, "
-                       ":request_json, :result_json, :error, :created_ns, :finished_ns)", row)
+            db.execute(
+                "INSERT INTO pairs VALUES (:id, :session_id, :frame_a, :frame_b, :state, "
+                ":request_json, :result_json, :error, :created_ns, :finished_ns)",
+                row,
+            )
         return self._pair_dict(row)
 
-    def set_pair_state(self, pair_id: str, state: str, *, result: dict | None = None,
-                       error: str | None = None) -> None:
+    def set_pair_state(
+        self, pair_id: str, state: str, *, result: dict | None = None, error: str | None = None
+    ) -> None:
         if state not in PAIR_STATES:
             raise ValueError(f"pair state must be one of {PAIR_STATES}, got {state!r}")
         finished = time.time_ns() if state in ("done", "failed") else None
         text = json.dumps(result, allow_nan=False) if result is not None else None
         with self._transaction() as db:
-            db.execute("UPDATE pairs SET state=?, result_json=?, error=?, finished_ns=? "
-                       "WHERE id=?", (state, text, error, finished, pair_id))
+            db.execute(
+                "UPDATE pairs SET state=?, result_json=?, error=?, finished_ns=? WHERE id=?",
+                (state, text, error, finished, pair_id),
+            )
 
     def get_pair(self, pair_id: str) -> dict | None:
         rows = self._query("SELECT * FROM pairs WHERE id=?", (pair_id,))
@@ -324,5 +386,7 @@ class Store:
 
     @staticmethod
     def _pair_summary(row) -> dict:
-        return {key: row[key] for key in ("id", "frame_a", "frame_b", "state", "error",
-                                           "created_ns", "finished_ns")}
+        return {
+            key: row[key]
+            for key in ("id", "frame_a", "frame_b", "state", "error", "created_ns", "finished_ns")
+        }

@@ -13,8 +13,8 @@
 #include <thread>
 #include <utility>
 
-#include "capture/aravis/arv_buffer_pool.h"
 #include "capture/aravis/aravis_negotiation.h"
+#include "capture/aravis/arv_buffer_pool.h"
 #include "capture/aravis/background_release.h"
 #include "capture/aravis/frame_id_unwrapper.h"
 #include "capture/aravis/glib_object.h"
@@ -36,20 +36,29 @@ constexpr guint64 kUvProbeAddress = 0x0000;
 
 std::optional<PixelFormat> FromArvPixelFormat(ArvPixelFormat format) {
   switch (format) {
-    case ARV_PIXEL_FORMAT_MONO_8: return PixelFormat::kMono8;
-    case ARV_PIXEL_FORMAT_MONO_16: return PixelFormat::kMono16;
-    case ARV_PIXEL_FORMAT_RGB_8_PACKED: return PixelFormat::kRGB8;
-    case ARV_PIXEL_FORMAT_BAYER_RG_8: return PixelFormat::kBayerRG8;
-    default: return std::nullopt;
+    case ARV_PIXEL_FORMAT_MONO_8:
+      return PixelFormat::kMono8;
+    case ARV_PIXEL_FORMAT_MONO_16:
+      return PixelFormat::kMono16;
+    case ARV_PIXEL_FORMAT_RGB_8_PACKED:
+      return PixelFormat::kRGB8;
+    case ARV_PIXEL_FORMAT_BAYER_RG_8:
+      return PixelFormat::kBayerRG8;
+    default:
+      return std::nullopt;
   }
 }
 
 ArvPixelFormat ToArvPixelFormat(PixelFormat format) {
   switch (format) {
-    case PixelFormat::kMono16: return ARV_PIXEL_FORMAT_MONO_16;
-    case PixelFormat::kRGB8: return ARV_PIXEL_FORMAT_RGB_8_PACKED;
-    case PixelFormat::kBayerRG8: return ARV_PIXEL_FORMAT_BAYER_RG_8;
-    case PixelFormat::kMono8: break;
+    case PixelFormat::kMono16:
+      return ARV_PIXEL_FORMAT_MONO_16;
+    case PixelFormat::kRGB8:
+      return ARV_PIXEL_FORMAT_RGB_8_PACKED;
+    case PixelFormat::kBayerRG8:
+      return ARV_PIXEL_FORMAT_BAYER_RG_8;
+    case PixelFormat::kMono8:
+      break;
   }
   return ARV_PIXEL_FORMAT_MONO_8;
 }
@@ -603,9 +612,9 @@ Result<std::unique_ptr<Backend>> CreateAravisBackend(const DeviceUri& uri) {
     return Status(ErrorCode::kInvalidArgument, "not an aravis:// URI: '" + uri.text + "'");
   }
   if (!uri.params.empty()) {
-    return Status(ErrorCode::kInvalidArgument,
-                  "aravis:// takes no parameters, got '" + uri.params.begin()->first + "' in '" +
-                      uri.text + "'");
+    return Status(ErrorCode::kInvalidArgument, "aravis:// takes no parameters, got '" +
+                                                   uri.params.begin()->first + "' in '" + uri.text +
+                                                   "'");
   }
   return std::unique_ptr<Backend>(std::make_unique<AravisBackend>(uri));
 }
@@ -618,9 +627,9 @@ std::vector<DeviceInfo> ListAravisDevices() {
     DeviceInfo info;
     info.uri = "aravis://" + OrEmpty(arv_get_device_id(i));
     info.backend = "aravis";
-    info.model = OrEmpty(arv_get_device_vendor(i)) + " " + OrEmpty(arv_get_device_model(i)) +
-                 " (" + OrEmpty(arv_get_device_protocol(i)) + " at " +
-                 OrEmpty(arv_get_device_address(i)) + ")";
+    info.model = OrEmpty(arv_get_device_vendor(i)) + " " + OrEmpty(arv_get_device_model(i)) + " (" +
+                 OrEmpty(arv_get_device_protocol(i)) + " at " + OrEmpty(arv_get_device_address(i)) +
+                 ")";
     devices.push_back(std::move(info));
   }
   return devices;

@@ -64,8 +64,8 @@ Negotiation NegotiateAravisConfig(const AravisLimits& limits, const CaptureConfi
     std::string reason = "pixel format " + std::string(PixelFormatName(requested.pixel_format)) +
                          " is not offered by this camera; it offers " + FormatList(limits.formats);
     if (!limits.other_format_names.empty()) {
-      reason += " (and " + NameList(limits.other_format_names) +
-                ", which omnipolar does not deliver)";
+      reason +=
+          " (and " + NameList(limits.other_format_names) + ", which omnipolar does not deliver)";
     }
     MarkInvalid(&n, reason);
   }
@@ -93,8 +93,8 @@ Negotiation NegotiateAravisConfig(const AravisLimits& limits, const CaptureConfi
   }
   if (requested.gain_db) {
     if (limits.gain_db) {
-      c.gain_db = AdjustDouble("gain_db", *requested.gain_db, limits.gain_db->min,
-                               limits.gain_db->max, &n);
+      c.gain_db =
+          AdjustDouble("gain_db", *requested.gain_db, limits.gain_db->min, limits.gain_db->max, &n);
     } else {
       MarkInvalid(&n, "gain_db: the camera has no gain control");
     }

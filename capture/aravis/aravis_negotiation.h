@@ -34,10 +34,10 @@ struct DoubleRange {
 };
 
 struct AravisLimits {
-  int sensor_width = 0;    // pixels; the region must fit inside
+  int sensor_width = 0;  // pixels; the region must fit inside
   int sensor_height = 0;
   IntRange width, height, offset_x, offset_y;
-  int current_width = 0;   // what 0 (the default) resolves to
+  int current_width = 0;  // what 0 (the default) resolves to
   int current_height = 0;
   std::vector<PixelFormat> formats;             // offered, in the camera's order, ours only
   std::vector<std::string> other_format_names;  // offered by the camera, not delivered by us

@@ -52,10 +52,10 @@ TEST(AravisNegotiation, ZeroSizeMeansTheCurrentOne) {
 
 TEST(AravisNegotiation, RegionIsRoundedToIncrementsAndKeptOnTheSensor) {
   CaptureConfig c;
-  c.width = 650;      // -> 640 (step 16)
-  c.height = 481;     // -> 480 (step 2)
-  c.offset_x = 900;   // > 1024 - 640 = 384 -> 384
-  c.offset_y = 13;    // -> 12 (step 2)
+  c.width = 650;     // -> 640 (step 16)
+  c.height = 481;    // -> 480 (step 2)
+  c.offset_x = 900;  // > 1024 - 640 = 384 -> 384
+  c.offset_y = 13;   // -> 12 (step 2)
   Negotiation n = NegotiateAravisConfig(PulnixLike(), c);
   EXPECT_EQ(n.validity, ConfigValidity::kAdjusted);
   EXPECT_EQ(n.config.width, 640);

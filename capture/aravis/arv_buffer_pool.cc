@@ -53,9 +53,8 @@ Frame ArvBufferPool::Lend(ArvBuffer* popped, int width, int height, PixelFormat 
   frame.stride_bytes = stride_bytes;
   // Aliasing the slot's vector; the deleter gives the ArvBuffer back instead of freeing.
   frame.buffer = std::shared_ptr<std::vector<std::uint8_t>>(
-      &slot->memory, [pool = shared_from_this(), popped](std::vector<std::uint8_t>*) {
-        pool->Recycle(popped);
-      });
+      &slot->memory,
+      [pool = shared_from_this(), popped](std::vector<std::uint8_t>*) { pool->Recycle(popped); });
   frame.data = const_cast<std::uint8_t*>(data);
   return frame;
 }

@@ -40,8 +40,8 @@ class ArvBufferPool : public std::enable_shared_from_this<ArvBufferPool> {
 
   // A Frame whose pixels are `popped`'s image data (a buffer of this pool, just popped from the
   // stream: the pool takes over that reference). The caller fills the metadata.
-  Frame Lend(ArvBuffer* popped, int width, int height, PixelFormat format,
-             std::size_t stride_bytes, const std::uint8_t* data);
+  Frame Lend(ArvBuffer* popped, int width, int height, PixelFormat format, std::size_t stride_bytes,
+             const std::uint8_t* data);
   // Gives a popped buffer straight back (a failed frame).
   void Recycle(ArvBuffer* popped);
   // Whether `data` points into this pool's memory (i.e. a frame was delivered without a copy).

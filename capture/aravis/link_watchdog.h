@@ -11,12 +11,12 @@
 // a fake clock. Threading: every method is safe to call from any thread (atomics only).
 #pragma once
 
-#include "capture/frame.h"  // MonotonicNowNs
-
 #include <atomic>
 #include <cstdint>
 #include <optional>
 #include <string>
+
+#include "capture/frame.h"  // MonotonicNowNs
 
 namespace omnipolar::capture {
 
@@ -29,7 +29,7 @@ class LinkWatchdog {
   void Start(std::int64_t now_ns);
   void NoteFrame(std::int64_t now_ns);
   void NoteControlAnswer(std::int64_t now_ns);
-  void NoteControlLost();            // Aravis' control-lost signal
+  void NoteControlLost();  // Aravis' control-lost signal
   // A control command timed out on the owner thread (Aravis already retried it for 2.5 s).
   void NoteUnresponsive();
 

@@ -27,8 +27,8 @@ bool SetUdpReceiveBufferByPort(std::uint16_t local_port, int bytes) {
     }
     sockaddr_in address{};
     socklen_t address_size = sizeof(address);
-    if (getsockname(static_cast<int>(fd), reinterpret_cast<sockaddr*>(&address),
-                    &address_size) != 0 ||
+    if (getsockname(static_cast<int>(fd), reinterpret_cast<sockaddr*>(&address), &address_size) !=
+            0 ||
         address.sin_family != AF_INET || ntohs(address.sin_port) != local_port) {
       continue;
     }

@@ -43,10 +43,14 @@ std::string Size(int w, int h) { return std::to_string(w) + "x" + std::to_string
 
 const char* LibcameraRoleName(LibcameraRole role) {
   switch (role) {
-    case LibcameraRole::kRaw: return "raw";
-    case LibcameraRole::kStillCapture: return "still";
-    case LibcameraRole::kVideoRecording: return "video";
-    case LibcameraRole::kViewfinder: break;
+    case LibcameraRole::kRaw:
+      return "raw";
+    case LibcameraRole::kStillCapture:
+      return "still";
+    case LibcameraRole::kVideoRecording:
+      return "video";
+    case LibcameraRole::kViewfinder:
+      break;
   }
   return "viewfinder";
 }
@@ -100,8 +104,9 @@ struct LibcameraBackend::Impl {
       Refuse(&n, "the libcamera backend has no software trigger (free-run only)");
     }
     if (req.offset_x != 0 || req.offset_y != 0) {
-      Refuse(&n, "the libcamera backend has no region of interest: offset_x and offset_y must "
-                 "be 0");
+      Refuse(&n,
+             "the libcamera backend has no region of interest: offset_x and offset_y must "
+             "be 0");
     }
     const std::vector<std::uint32_t> candidates = LibcameraFormatsFor(req.pixel_format);
     if (candidates.empty()) {
@@ -110,9 +115,9 @@ struct LibcameraBackend::Impl {
     }
     if (n.validity == ConfigValidity::kInvalid) return n;
 
-    const LibcameraRole role = options.role.value_or(
-        req.pixel_format == PixelFormat::kBayerRG8 ? LibcameraRole::kRaw
-                                                   : LibcameraRole::kViewfinder);
+    const LibcameraRole role = options.role.value_or(req.pixel_format == PixelFormat::kBayerRG8
+                                                         ? LibcameraRole::kRaw
+                                                         : LibcameraRole::kViewfinder);
     std::optional<LibcameraStreamConfig> accepted;
     LibcameraValidity validity = LibcameraValidity::kValid;
     std::uint32_t asked = 0;
@@ -150,8 +155,9 @@ struct LibcameraBackend::Impl {
                 FormatList(offered) + "; " + std::string(PixelFormatName(req.pixel_format)) +
                 " needs one of " + FormatList(candidates) + ")";
       if (Contains(offered, kLibcameraYUYV) || Contains(offered, kLibcameraMJPEG)) {
-        reason += "; a UVC camera is better opened as v4l2:///dev/videoN, which decodes YUYV "
-                  "and MJPEG";
+        reason +=
+            "; a UVC camera is better opened as v4l2:///dev/videoN, which decodes YUYV "
+            "and MJPEG";
       }
       Refuse(&n, reason);
       return n;
@@ -196,14 +202,13 @@ struct LibcameraBackend::Impl {
       } else {
         const LibcameraRange& r = *limits.frame_duration_us;
         const double lo = std::ceil(r.min), hi = std::max(lo, std::floor(r.max));
-        const std::int64_t d = static_cast<std::int64_t>(
-            std::clamp(std::round(1e6 / req.frame_rate_hz), lo, hi));
+        const std::int64_t d =
+            static_cast<std::int64_t>(std::clamp(std::round(1e6 / req.frame_rate_hz), lo, hi));
         const double rate = 1e6 / static_cast<double>(d);
         if (std::abs(rate - req.frame_rate_hz) > kRateTolerance * req.frame_rate_hz) {
           std::ostringstream note;
-          note << "frame_rate_hz " << req.frame_rate_hz << " -> " << rate
-               << " (frame duration " << d << " us, the camera allows " << r.min << ".." << r.max
-               << ")";
+          note << "frame_rate_hz " << req.frame_rate_hz << " -> " << rate << " (frame duration "
+               << d << " us, the camera allows " << r.min << ".." << r.max << ")";
           Adjust(n, note.str());
           n->config.frame_rate_hz = rate;
         }
@@ -234,13 +239,13 @@ struct LibcameraBackend::Impl {
         n->config.gain_db.reset();
       } else {
         const LibcameraRange& r = *limits.analogue_gain;
-        const double linear = std::clamp(std::pow(10.0, *req.gain_db / 20.0),
-                                         std::max(r.min, 1e-6), std::max(r.max, 1e-6));
+        const double linear = std::clamp(std::pow(10.0, *req.gain_db / 20.0), std::max(r.min, 1e-6),
+                                         std::max(r.max, 1e-6));
         const double db = 20.0 * std::log10(linear);
         if (std::abs(db - *req.gain_db) > 1e-6) {
           std::ostringstream note;
-          note << "gain_db " << *req.gain_db << " -> " << db << " (analogue gain "
-               << linear << "x, the camera allows " << r.min << ".." << r.max << "x)";
+          note << "gain_db " << *req.gain_db << " -> " << db << " (analogue gain " << linear
+               << "x, the camera allows " << r.min << ".." << r.max << "x)";
           Adjust(n, note.str());
         }
         n->config.gain_db = db;
@@ -257,10 +262,10 @@ struct LibcameraBackend::Impl {
     if (e >= 0) return;
     --in_flight;
     if (stopping) return;
-    Fail(e == -ENODEV ? Status(ErrorCode::kDeviceLost, "camera " + options.camera_id +
-                                                           " is gone (queueRequest: " +
-                                                           ErrorText(e) + ")")
-                      : CameraStatus("queueRequest of request " + std::to_string(cookie), e));
+    Fail(e == -ENODEV
+             ? Status(ErrorCode::kDeviceLost, "camera " + options.camera_id +
+                                                  " is gone (queueRequest: " + ErrorText(e) + ")")
+             : CameraStatus("queueRequest of request " + std::to_string(cookie), e));
   }
 
   void OnCompleted(const LibcameraCompletion& c) {
@@ -299,8 +304,8 @@ struct LibcameraBackend::Impl {
     frame.device_id = uri;
     frame.complete = true;
     frame.exposure_us = c.exposure_time_us.value_or(exposure_us);
-    frame.gain_db = c.analogue_gain && *c.analogue_gain > 0 ? 20.0 * std::log10(*c.analogue_gain)
-                                                            : gain_db;
+    frame.gain_db =
+        c.analogue_gain && *c.analogue_gain > 0 ? 20.0 * std::log10(*c.analogue_gain) : gain_db;
     // Recycle first: the pixels are copied, and the camera needs the buffer back soonest.
     Requeue(c.cookie);
     if (std::shared_ptr<FrameQueue> q = Queue()) q->Push(std::move(frame));
@@ -339,8 +344,8 @@ Status LibcameraBackend::OpenDevice() {
   }
   if (const int e = camera->Acquire(); e < 0) {
     if (e == -EBUSY) {
-      return Status(ErrorCode::kIoError, "camera " + m.options.camera_id +
-                                             " is in use by another process or backend");
+      return Status(ErrorCode::kIoError,
+                    "camera " + m.options.camera_id + " is in use by another process or backend");
     }
     return CameraStatus("Camera::acquire", e);
   }
@@ -369,8 +374,10 @@ Status LibcameraBackend::ApplyConfig(const CaptureConfig& negotiated) {
   Impl::Plan plan;
   const Negotiation n = m.MakePlan(negotiated, &plan);
   if (n.validity == ConfigValidity::kInvalid) {
-    return Status(ErrorCode::kIoError, "the camera no longer accepts the negotiated "
-                                       "configuration: " + (n.notes.empty() ? "" : n.notes[0]));
+    return Status(ErrorCode::kIoError,
+                  "the camera no longer accepts the negotiated "
+                  "configuration: " +
+                      (n.notes.empty() ? "" : n.notes[0]));
   }
   LibcameraStreamConfig cfg = plan.stream;
   m.applied = false;
@@ -404,8 +411,8 @@ Status LibcameraBackend::StartDevice() {
   {
     std::lock_guard lock(m.queue_mutex);
     if (m.queue) m.dropped_before += m.queue->dropped();
-    m.queue = std::make_shared<FrameQueue>(
-        static_cast<std::size_t>(std::max(2, config().buffer_count)));
+    m.queue =
+        std::make_shared<FrameQueue>(static_cast<std::size_t>(std::max(2, config().buffer_count)));
   }
   m.first_sequence.reset();
   m.in_flight = 0;
@@ -468,7 +475,8 @@ Result<LibcameraOptions> LibcameraOptionsFromUri(const DeviceUri& uri) {
   if (uri.target.empty()) {
     return Status(ErrorCode::kInvalidArgument,
                   "a libcamera URI names the camera: libcamera://<id> (see "
-                  "omnipolar devices), got '" + uri.text + "'");
+                  "omnipolar devices), got '" +
+                      uri.text + "'");
   }
   options.camera_id = uri.target;
   for (const auto& [key, value] : uri.params) {

@@ -33,10 +33,10 @@ enum class LibcameraValidity { kValid, kAdjusted, kInvalid };
 // One stream's configuration, in (request) and out (what validate() made of it).
 struct LibcameraStreamConfig {
   LibcameraRole role = LibcameraRole::kViewfinder;
-  int width = 0;                      // 0 in: the role's default size
+  int width = 0;  // 0 in: the role's default size
   int height = 0;
-  std::uint32_t fourcc = 0;           // 0 in: the role's default format; out: 0 if not plain
-  int buffer_count = 0;               // 0 in: the role's default
+  std::uint32_t fourcc = 0;  // 0 in: the role's default format; out: 0 if not plain
+  int buffer_count = 0;      // 0 in: the role's default
   // Out only.
   std::uint32_t stride_bytes = 0;
   std::uint32_t frame_size_bytes = 0;
@@ -65,13 +65,13 @@ struct LibcameraStartControls {
 // A completed request (libcamera::Camera::requestCompleted), flattened.
 struct LibcameraCompletion {
   enum class FrameStatus { kSuccess, kError, kCancelled };  // libcamera::FrameMetadata::Status
-  std::uint64_t cookie = 0;             // which request: pass it to Queue to recycle it
-  bool request_cancelled = false;       // Request::RequestCancelled
+  std::uint64_t cookie = 0;        // which request: pass it to Queue to recycle it
+  bool request_cancelled = false;  // Request::RequestCancelled
   FrameStatus frame_status = FrameStatus::kSuccess;
-  std::uint32_t sequence = 0;           // FrameMetadata::sequence
-  std::uint64_t timestamp_ns = 0;       // FrameMetadata::timestamp (CLOCK_MONOTONIC)
-  const std::uint8_t* data = nullptr;   // plane 0, mapped; valid during the callback only
-  std::size_t bytes_used = 0;           // FrameMetadata plane 0 bytesused
+  std::uint32_t sequence = 0;              // FrameMetadata::sequence
+  std::uint64_t timestamp_ns = 0;          // FrameMetadata::timestamp (CLOCK_MONOTONIC)
+  const std::uint8_t* data = nullptr;      // plane 0, mapped; valid during the callback only
+  std::size_t bytes_used = 0;              // FrameMetadata plane 0 bytesused
   std::optional<double> exposure_time_us;  // the request's metadata, when reported
   std::optional<double> analogue_gain;
 };
@@ -88,21 +88,21 @@ class LibcameraCamera {
  public:
   virtual ~LibcameraCamera() = default;
   virtual std::string id() const = 0;
-  virtual std::string model() const = 0;               // properties::Model, or the id
+  virtual std::string model() const = 0;  // properties::Model, or the id
   virtual LibcameraControlLimits limits() const = 0;
 
-  virtual int Acquire() = 0;                           // -EBUSY: another user has it
-  virtual void Release() = 0;                          // also drops the callbacks
+  virtual int Acquire() = 0;   // -EBUSY: another user has it
+  virtual void Release() = 0;  // also drops the callbacks
   // generateConfiguration({role}), the request applied, validate(); *config gets the result.
   // Changes nothing on the camera.
   virtual LibcameraValidity Validate(LibcameraStreamConfig* config) = 0;
   // The same, then Camera::configure(); -EINVAL when validate() says invalid.
   virtual int Configure(LibcameraStreamConfig* config) = 0;
   virtual void SetCallbacks(LibcameraCallbacks callbacks) = 0;
-  virtual int AllocateBuffers() = 0;                   // the number of requests, or < 0
+  virtual int AllocateBuffers() = 0;  // the number of requests, or < 0
   virtual int Start(const LibcameraStartControls& controls) = 0;
-  virtual int Queue(std::uint64_t cookie) = 0;         // Request::reuse + queueRequest
-  virtual int Stop() = 0;                              // pending requests complete cancelled
+  virtual int Queue(std::uint64_t cookie) = 0;  // Request::reuse + queueRequest
+  virtual int Stop() = 0;                       // pending requests complete cancelled
   virtual void FreeBuffers() = 0;
 };
 

@@ -121,8 +121,7 @@ void FakeLibcameraCamera::Run() {
     c.sequence = next_sequence_++;
     c.timestamp_ns = d.timestamp_ns ? d.timestamp_ns : MonotonicNs();
     c.request_cancelled = d.cancel_request;
-    c.frame_status =
-        d.cancel_request ? LibcameraCompletion::FrameStatus::kCancelled : d.status;
+    c.frame_status = d.cancel_request ? LibcameraCompletion::FrameStatus::kCancelled : d.status;
     c.data = b.memory.data();
     c.bytes_used = std::min(d.bytes_used.value_or(d.payload.size()), b.memory.size());
     c.exposure_time_us = d.exposure_time_us;

@@ -47,12 +47,12 @@ class FakeLibcameraCamera : public std::enable_shared_from_this<FakeLibcameraCam
   };
 
   struct Delivery {
-    std::vector<std::uint8_t> payload;     // copied into the request's buffer
-    std::optional<std::size_t> bytes_used;   // default: the payload's size
+    std::vector<std::uint8_t> payload;      // copied into the request's buffer
+    std::optional<std::size_t> bytes_used;  // default: the payload's size
     LibcameraCompletion::FrameStatus status = LibcameraCompletion::FrameStatus::kSuccess;
-    bool cancel_request = false;           // complete it as Request::RequestCancelled
+    bool cancel_request = false;  // complete it as Request::RequestCancelled
     std::uint32_t sequence_skip = 0;
-    std::uint64_t timestamp_ns = 0;        // 0: CLOCK_MONOTONIC now
+    std::uint64_t timestamp_ns = 0;  // 0: CLOCK_MONOTONIC now
     std::optional<double> exposure_time_us;
     std::optional<double> analogue_gain;
   };
@@ -70,11 +70,11 @@ class FakeLibcameraCamera : public std::enable_shared_from_this<FakeLibcameraCam
   // Observations.
   bool acquired() const;
   bool started() const;
-  int allocated() const;          // buffers (= requests) allocated now
-  int queued() const;             // requests the camera holds now
-  int queue_calls() const;        // successful Queue() calls since construction
-  int refused_queues() const;     // Queue() calls refused (not running, not owned)
-  int completed() const;          // completions emitted (cancellations included)
+  int allocated() const;       // buffers (= requests) allocated now
+  int queued() const;          // requests the camera holds now
+  int queue_calls() const;     // successful Queue() calls since construction
+  int refused_queues() const;  // Queue() calls refused (not running, not owned)
+  int completed() const;       // completions emitted (cancellations included)
   LibcameraStreamConfig configured() const;
   LibcameraStartControls start_controls() const;
   // Waits (bounded) until every Deliver()ed frame has completed; false on timeout.

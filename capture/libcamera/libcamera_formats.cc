@@ -7,11 +7,14 @@ namespace omnipolar::capture {
 
 std::vector<std::uint32_t> LibcameraFormatsFor(PixelFormat out) {
   switch (out) {
-    case PixelFormat::kMono8: return {kLibcameraR8};
+    case PixelFormat::kMono8:
+      return {kLibcameraR8};
     case PixelFormat::kRGB8:
       return {kLibcameraBGR888, kLibcameraRGB888, kLibcameraXBGR8888, kLibcameraXRGB8888};
-    case PixelFormat::kBayerRG8: return {kLibcameraSRGGB8};
-    case PixelFormat::kMono16: break;
+    case PixelFormat::kBayerRG8:
+      return {kLibcameraSRGGB8};
+    case PixelFormat::kMono16:
+      break;
   }
   return {};
 }
@@ -19,27 +22,41 @@ std::vector<std::uint32_t> LibcameraFormatsFor(PixelFormat out) {
 int LibcameraBytesPerPixel(std::uint32_t fourcc) {
   switch (fourcc) {
     case kLibcameraR8:
-    case kLibcameraSRGGB8: return 1;
+    case kLibcameraSRGGB8:
+      return 1;
     case kLibcameraRGB888:
-    case kLibcameraBGR888: return 3;
+    case kLibcameraBGR888:
+      return 3;
     case kLibcameraXRGB8888:
-    case kLibcameraXBGR8888: return 4;
-    default: return 0;
+    case kLibcameraXBGR8888:
+      return 4;
+    default:
+      return 0;
   }
 }
 
 std::string LibcameraFormatName(std::uint32_t fourcc) {
   switch (fourcc) {
-    case 0: return "none";
-    case kLibcameraR8: return "R8";
-    case kLibcameraRGB888: return "RGB888";
-    case kLibcameraBGR888: return "BGR888";
-    case kLibcameraXRGB8888: return "XRGB8888";
-    case kLibcameraXBGR8888: return "XBGR8888";
-    case kLibcameraSRGGB8: return "SRGGB8";
-    case kLibcameraYUYV: return "YUYV";
-    case kLibcameraMJPEG: return "MJPEG";
-    default: break;
+    case 0:
+      return "none";
+    case kLibcameraR8:
+      return "R8";
+    case kLibcameraRGB888:
+      return "RGB888";
+    case kLibcameraBGR888:
+      return "BGR888";
+    case kLibcameraXRGB8888:
+      return "XRGB8888";
+    case kLibcameraXBGR8888:
+      return "XBGR8888";
+    case kLibcameraSRGGB8:
+      return "SRGGB8";
+    case kLibcameraYUYV:
+      return "YUYV";
+    case kLibcameraMJPEG:
+      return "MJPEG";
+    default:
+      break;
   }
   std::string name(4, '?');
   for (int i = 0; i < 4; ++i) {

@@ -75,8 +75,8 @@ ManagerRef AcquireManager() {
   auto manager = std::make_unique<lc::CameraManager>();
   if (const int r = manager->start(); r < 0) {
     // Destroyed here by the unique_ptr, under the lock: no other manager exists meanwhile.
-    return {nullptr, "libcamera's CameraManager did not start (" +
-                         std::string(std::strerror(-r)) + ")" + NoMediaNote()};
+    return {nullptr, "libcamera's CameraManager did not start (" + std::string(std::strerror(-r)) +
+                         ")" + NoMediaNote()};
   }
   std::shared_ptr<lc::CameraManager> shared(manager.release(), DestroyManager);
   g_manager = shared;
@@ -91,10 +91,14 @@ std::string ModelOf(const lc::Camera& camera) {
 
 lc::StreamRole ToRole(LibcameraRole role) {
   switch (role) {
-    case LibcameraRole::kRaw: return lc::StreamRole::Raw;
-    case LibcameraRole::kStillCapture: return lc::StreamRole::StillCapture;
-    case LibcameraRole::kVideoRecording: return lc::StreamRole::VideoRecording;
-    case LibcameraRole::kViewfinder: break;
+    case LibcameraRole::kRaw:
+      return lc::StreamRole::Raw;
+    case LibcameraRole::kStillCapture:
+      return lc::StreamRole::StillCapture;
+    case LibcameraRole::kVideoRecording:
+      return lc::StreamRole::VideoRecording;
+    case LibcameraRole::kViewfinder:
+      break;
   }
   return lc::StreamRole::Viewfinder;
 }
@@ -109,10 +113,14 @@ std::optional<double> ToDouble(const lc::ControlValue& v) {
     return std::nullopt;
   }
   switch (v.type()) {
-    case lc::ControlTypeInteger32: return v.get<std::int32_t>();
-    case lc::ControlTypeInteger64: return static_cast<double>(v.get<std::int64_t>());
-    case lc::ControlTypeFloat: return v.get<float>();
-    default: return std::nullopt;
+    case lc::ControlTypeInteger32:
+      return v.get<std::int32_t>();
+    case lc::ControlTypeInteger64:
+      return static_cast<double>(v.get<std::int64_t>());
+    case lc::ControlTypeFloat:
+      return v.get<float>();
+    default:
+      return std::nullopt;
   }
 }
 
@@ -175,9 +183,12 @@ class SystemCamera : public LibcameraCamera {
     const lc::CameraConfiguration::Status status = c->validate();
     CopyBack(c->at(0), config);
     switch (status) {
-      case lc::CameraConfiguration::Valid: return LibcameraValidity::kValid;
-      case lc::CameraConfiguration::Adjusted: return LibcameraValidity::kAdjusted;
-      case lc::CameraConfiguration::Invalid: break;
+      case lc::CameraConfiguration::Valid:
+        return LibcameraValidity::kValid;
+      case lc::CameraConfiguration::Adjusted:
+        return LibcameraValidity::kAdjusted;
+      case lc::CameraConfiguration::Invalid:
+        break;
     }
     return LibcameraValidity::kInvalid;
   }
@@ -283,8 +294,7 @@ class SystemCamera : public LibcameraCamera {
   }
 
   std::unique_ptr<lc::CameraConfiguration> Build(const LibcameraStreamConfig& in) {
-    std::unique_ptr<lc::CameraConfiguration> c =
-        camera_->generateConfiguration({ToRole(in.role)});
+    std::unique_ptr<lc::CameraConfiguration> c = camera_->generateConfiguration({ToRole(in.role)});
     if (!c || c->empty()) return nullptr;
     lc::StreamConfiguration& s = c->at(0);
     if (in.fourcc != 0) s.pixelFormat = lc::PixelFormat(in.fourcc);

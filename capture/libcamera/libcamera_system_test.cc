@@ -1,6 +1,8 @@
 // The libcamera backend over libcamera's real CameraManager. On the development and CI machines
 // it starts and lists zero cameras (no /dev/media*); capture itself runs only where libcamera
 // sees a camera and is skipped with the reason otherwise.
+#include "capture/libcamera/libcamera_system.h"
+
 #include <gtest/gtest.h>
 #include <libcamera/formats.h>
 
@@ -9,7 +11,6 @@
 
 #include "capture/libcamera/libcamera_backend.h"
 #include "capture/libcamera/libcamera_formats.h"
-#include "capture/libcamera/libcamera_system.h"
 
 namespace omnipolar::capture {
 namespace {

@@ -37,12 +37,14 @@ Result<std::map<std::string, std::string>> ParseFlatJson(const std::string& text
   std::map<std::string, std::string> values;
   size_t i = text.find('{');
   const auto fail = [&](const std::string& why) {
-    return Status(ErrorCode::kIoError, "sidecar is not the flat JSON object omnipolar writes: " +
-                                           why);
+    return Status(ErrorCode::kIoError,
+                  "sidecar is not the flat JSON object omnipolar writes: " + why);
   };
   if (i == std::string::npos) return fail("no '{'");
   ++i;
-  const auto skip = [&] { while (i < text.size() && std::isspace(text[i])) ++i; };
+  const auto skip = [&] {
+    while (i < text.size() && std::isspace(text[i])) ++i;
+  };
   const auto read_string = [&](std::string* out) {
     if (text[i] != '"') return false;
     for (++i; i < text.size() && text[i] != '"'; ++i) {
@@ -84,8 +86,9 @@ Status WriteAtomically(const fs::path& path, const std::string& bytes) {
   }
   std::error_code error;
   fs::rename(tmp, path, error);
-  if (error) return Status(ErrorCode::kIoError, "cannot rename to " + path.string() + ": " +
-                                                    error.message());
+  if (error)
+    return Status(ErrorCode::kIoError,
+                  "cannot rename to " + path.string() + ": " + error.message());
   return Status::Ok();
 }
 
@@ -114,19 +117,17 @@ Status WriteFrameFiles(const Frame& frame, const std::string& folder, std::uint6
     return Status(ErrorCode::kIoError, "PNG encoding failed");
   }
   const fs::path base = fs::path(folder) / Stem(index);
-  if (Status s = WriteAtomically(base.string() + ".png",
-                                 std::string(png.begin(), png.end()));
+  if (Status s = WriteAtomically(base.string() + ".png", std::string(png.begin(), png.end()));
       !s.ok()) {
     return s;
   }
   std::ostringstream json;
-  json << std::setprecision(17) << "{\"width\": " << frame.width << ", \"height\": "
-       << frame.height << ", \"pixel_format\": " << Quote(std::string(PixelFormatName(frame.format)))
+  json << std::setprecision(17) << "{\"width\": " << frame.width << ", \"height\": " << frame.height
+       << ", \"pixel_format\": " << Quote(std::string(PixelFormatName(frame.format)))
        << ", \"timestamp_ns\": " << frame.timestamp_ns << ", \"sequence\": " << frame.sequence
        << ", \"device_id\": " << Quote(frame.device_id)
        << ", \"complete\": " << (frame.complete ? "true" : "false")
-       << ", \"exposure_us\": " << frame.exposure_us << ", \"gain_db\": " << frame.gain_db
-       << "}\n";
+       << ", \"exposure_us\": " << frame.exposure_us << ", \"gain_db\": " << frame.gain_db << "}\n";
   // The sidecar last: its presence is what marks the frame as recorded.
   return WriteAtomically(base.string() + ".json", json.str());
 }
@@ -175,7 +176,8 @@ Result<Frame> ReadFrameFiles(const std::string& sidecar_path) {
   std::stringstream text;
   text << in.rdbuf();
   Result<std::map<std::string, std::string>> meta = ParseFlatJson(text.str());
-  if (!meta.ok()) return Status(meta.status().code(), sidecar_path + ": " + meta.status().message());
+  if (!meta.ok())
+    return Status(meta.status().code(), sidecar_path + ": " + meta.status().message());
   const auto get = [&](const char* key) -> const std::string* {
     auto it = meta->find(key);
     return it == meta->end() ? nullptr : &it->second;

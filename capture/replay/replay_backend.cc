@@ -47,8 +47,8 @@ class ReplayBackend : public Backend {
       std::sort(files_.begin(), files_.end());
     }
     if (files_.empty()) {
-      return Status(ErrorCode::kNotFound, "no recorded frames (frame_*.json) or images in " +
-                                              folder_);
+      return Status(ErrorCode::kNotFound,
+                    "no recorded frames (frame_*.json) or images in " + folder_);
     }
     // The first frame fixes the size and format that the whole replay must keep.
     Result<Frame> first = Read(0);
@@ -102,8 +102,8 @@ class ReplayBackend : public Backend {
     }
     if (next_ >= files_.size()) {
       if (!params_.loop) {
-        return Status(ErrorCode::kTimeout, "end of the recording (" +
-                                               std::to_string(files_.size()) + " frames)");
+        return Status(ErrorCode::kTimeout,
+                      "end of the recording (" + std::to_string(files_.size()) + " frames)");
       }
       next_ = 0;
       started_ns_ = MonotonicNowNs();
@@ -145,8 +145,8 @@ class ReplayBackend : public Backend {
   // Keeps the recorded spacing: frame k is released at start + (t_k - t_0).
   void WaitForRecordedTime(const Frame& frame, int timeout_ms) const {
     const std::int64_t due = started_ns_ + (frame.timestamp_ns - first_.timestamp_ns);
-    const std::int64_t wait_ns = std::min<std::int64_t>(due - MonotonicNowNs(),
-                                                        std::int64_t{timeout_ms} * 1000000);
+    const std::int64_t wait_ns =
+        std::min<std::int64_t>(due - MonotonicNowNs(), std::int64_t{timeout_ms} * 1000000);
     if (wait_ns > 0) std::this_thread::sleep_for(std::chrono::nanoseconds(wait_ns));
   }
 
@@ -183,8 +183,8 @@ Result<std::unique_ptr<Backend>> CreateReplayBackend(const DeviceUri& uri) {
         return Status(ErrorCode::kInvalidArgument, "replay fps must be > 0, got '" + value + "'");
       }
     } else {
-      return Status(ErrorCode::kInvalidArgument, "unknown replay:// parameter '" + key +
-                                                     "' (known: loop, realtime, fps)");
+      return Status(ErrorCode::kInvalidArgument,
+                    "unknown replay:// parameter '" + key + "' (known: loop, realtime, fps)");
     }
   }
   return std::unique_ptr<Backend>(new ReplayBackend(uri.text, uri.target, params));

@@ -113,8 +113,8 @@ struct V4l2Backend::Impl {
 
   // What a configuration turns into on the device.
   struct Plan {
-    v4l2_pix_format pix{};                 // the driver's TRY_FMT answer
-    std::optional<v4l2_fract> interval;    // for VIDIOC_S_PARM
+    v4l2_pix_format pix{};               // the driver's TRY_FMT answer
+    std::optional<v4l2_fract> interval;  // for VIDIOC_S_PARM
     std::optional<std::int32_t> exposure_units;
     std::optional<std::int32_t> gain_raw;
   };
@@ -205,8 +205,10 @@ struct V4l2Backend::Impl {
     std::vector<std::uint32_t> candidates;
     if (options.fourcc != 0) {
       if (!Decodes(options.fourcc, req.pixel_format)) {
-        Refuse(n, "device format " + FourccName(options.fourcc) + " (fourcc= in the URI) cannot "
-                  "give " + std::string(PixelFormatName(req.pixel_format)));
+        Refuse(n, "device format " + FourccName(options.fourcc) +
+                      " (fourcc= in the URI) cannot "
+                      "give " +
+                      std::string(PixelFormatName(req.pixel_format)));
         return;
       }
       candidates.push_back(options.fourcc);
@@ -248,16 +250,16 @@ struct V4l2Backend::Impl {
         continue;
       }
       if (answer.pixelformat != fourcc) {
-        Adjust(n, "device format " + FourccName(fourcc) + " -> " +
-                      FourccName(answer.pixelformat) + " (driver)");
+        Adjust(n, "device format " + FourccName(fourcc) + " -> " + FourccName(answer.pixelformat) +
+                      " (driver)");
       }
       if (req.width > 0 && static_cast<int>(answer.width) != req.width) {
         Adjust(n, "width " + std::to_string(req.width) + " -> " + std::to_string(answer.width) +
                       " (driver)");
       }
       if (req.height > 0 && static_cast<int>(answer.height) != req.height) {
-        Adjust(n, "height " + std::to_string(req.height) + " -> " +
-                      std::to_string(answer.height) + " (driver)");
+        Adjust(n, "height " + std::to_string(req.height) + " -> " + std::to_string(answer.height) +
+                      " (driver)");
       }
       plan->pix = answer;
       n->config.width = static_cast<int>(answer.width);
@@ -296,8 +298,7 @@ struct V4l2Backend::Impl {
       const v4l2_frmival_stepwise& s = *listed.stepwise;
       const double lo = static_cast<double>(s.min.numerator) / std::max(1u, s.min.denominator);
       const double hi = static_cast<double>(s.max.numerator) / std::max(1u, s.max.denominator);
-      const double step =
-          static_cast<double>(s.step.numerator) / std::max(1u, s.step.denominator);
+      const double step = static_cast<double>(s.step.numerator) / std::max(1u, s.step.denominator);
       double t = wanted > 0 ? std::clamp(1.0 / wanted, lo, hi) : lo;
       if (step > 0) t = std::min(hi, lo + std::round((t - lo) / step) * step);
       // Microsecond resolution keeps the fraction exact enough for any camera.
@@ -332,9 +333,8 @@ struct V4l2Backend::Impl {
         if (applied != *req.exposure_us) {
           std::ostringstream note;
           note << "exposure_us " << *req.exposure_us << " -> " << applied
-               << " (V4L2_CID_EXPOSURE_ABSOLUTE counts 100 us, range "
-               << exposure_absolute.minimum << ".." << exposure_absolute.maximum << " step "
-               << exposure_absolute.step << ")";
+               << " (V4L2_CID_EXPOSURE_ABSOLUTE counts 100 us, range " << exposure_absolute.minimum
+               << ".." << exposure_absolute.maximum << " step " << exposure_absolute.step << ")";
           Adjust(n, note.str());
         }
         plan->exposure_units = units;
@@ -384,8 +384,8 @@ struct V4l2Backend::Impl {
     c.id = id;
     c.value = value;
     const int e = dev->Ioctl(VIDIOC_S_CTRL, &c);
-    if (e != 0) return IoctlStatus(VIDIOC_S_CTRL, e, std::string(name) + "=" +
-                                                          std::to_string(value));
+    if (e != 0)
+      return IoctlStatus(VIDIOC_S_CTRL, e, std::string(name) + "=" + std::to_string(value));
     return Status::Ok();
   }
 
@@ -393,8 +393,10 @@ struct V4l2Backend::Impl {
     Plan plan;
     const Negotiation n = MakePlan(negotiated, &plan);
     if (n.validity == ConfigValidity::kInvalid) {
-      return Status(ErrorCode::kIoError, "the device no longer accepts the negotiated "
-                                         "configuration: " + (n.notes.empty() ? "" : n.notes[0]));
+      return Status(ErrorCode::kIoError,
+                    "the device no longer accepts the negotiated "
+                    "configuration: " +
+                        (n.notes.empty() ? "" : n.notes[0]));
     }
     applied = false;
     v4l2_format f{};
@@ -414,9 +416,8 @@ struct V4l2Backend::Impl {
       return Status(ErrorCode::kIoError,
                     "VIDIOC_S_FMT answered " + FourccName(got.pixelformat) + " " +
                         std::to_string(got.width) + "x" + std::to_string(got.height) +
-                        " where VIDIOC_TRY_FMT promised " + FourccName(plan.pix.pixelformat) +
-                        " " + std::to_string(plan.pix.width) + "x" +
-                        std::to_string(plan.pix.height));
+                        " where VIDIOC_TRY_FMT promised " + FourccName(plan.pix.pixelformat) + " " +
+                        std::to_string(plan.pix.width) + "x" + std::to_string(plan.pix.height));
     }
     pix = got;
     if (!IsJpeg(pix.pixelformat)) {
@@ -441,8 +442,8 @@ struct V4l2Backend::Impl {
     }
     if (plan.exposure_units) {
       if (exposure_auto.present) {
-        if (Status s = SetControl(V4L2_CID_EXPOSURE_AUTO, "V4L2_CID_EXPOSURE_AUTO",
-                                  V4L2_EXPOSURE_MANUAL);
+        if (Status s =
+                SetControl(V4L2_CID_EXPOSURE_AUTO, "V4L2_CID_EXPOSURE_AUTO", V4L2_EXPOSURE_MANUAL);
             !s.ok()) {
           return s;
         }
@@ -462,8 +463,7 @@ struct V4l2Backend::Impl {
       }
     }
     out = negotiated.pixel_format;
-    range = pix.quantization == V4L2_QUANTIZATION_FULL_RANGE ? YuvRange::kFull
-                                                             : YuvRange::kLimited;
+    range = pix.quantization == V4L2_QUANTIZATION_FULL_RANGE ? YuvRange::kFull : YuvRange::kLimited;
     exposure_us = n.config.exposure_us.value_or(0.0);
     gain_value = n.config.gain_db.value_or(0.0);
     applied = true;
@@ -605,8 +605,8 @@ struct V4l2Backend::Impl {
       frame = std::move(decoded.value());
     } else {
       const std::size_t pixel_bytes = pix.pixelformat == V4L2_PIX_FMT_YUYV ? 2 : 1;
-      const std::size_t needed = static_cast<std::size_t>(pix.bytesperline) * (pix.height - 1) +
-                                 pixel_bytes * pix.width;
+      const std::size_t needed =
+          static_cast<std::size_t>(pix.bytesperline) * (pix.height - 1) + pixel_bytes * pix.width;
       if (used < needed) {
         return fail("short frame: " + std::to_string(used) + " of " + std::to_string(needed) +
                     " bytes");
@@ -640,8 +640,8 @@ struct V4l2Backend::Impl {
     for (;;) {
       const auto left = std::chrono::ceil<std::chrono::milliseconds>(deadline - Clock::now());
       short revents = 0;
-      if (const int e = dev->Poll(static_cast<int>(std::max<std::int64_t>(0, left.count())),
-                                  &revents);
+      if (const int e =
+              dev->Poll(static_cast<int>(std::max<std::int64_t>(0, left.count())), &revents);
           e != 0) {
         if (e == ENODEV) return Status(ErrorCode::kDeviceLost, "poll: " + ErrnoText(e));
         return Status(ErrorCode::kIoError, "poll failed: " + ErrnoText(e));
@@ -731,8 +731,8 @@ Status V4l2Backend::OpenDevice() {
   }
   v4l2_streamparm parm{};
   parm.type = kCaptureType;
-  const bool timeperframe = d->Ioctl(VIDIOC_G_PARM, &parm) == 0 &&
-                            (parm.parm.capture.capability & V4L2_CAP_TIMEPERFRAME);
+  const bool timeperframe =
+      d->Ioctl(VIDIOC_G_PARM, &parm) == 0 && (parm.parm.capture.capability & V4L2_CAP_TIMEPERFRAME);
 
   m.card = CString(cap.card, sizeof cap.card);
   m.driver = CString(cap.driver, sizeof cap.driver);
@@ -833,9 +833,9 @@ std::vector<DeviceInfo> ListV4l2Devices(const std::vector<std::string>& paths,
     v4l2_capability cap{};
     if (dev.value()->Ioctl(VIDIOC_QUERYCAP, &cap) != 0) continue;
     if (!CaptureProblem(cap).empty()) continue;
-    devices.push_back({"v4l2://" + path, "v4l2",
-                       CString(cap.card, sizeof cap.card) + " (" +
-                           CString(cap.driver, sizeof cap.driver) + ")"});
+    devices.push_back(
+        {"v4l2://" + path, "v4l2",
+         CString(cap.card, sizeof cap.card) + " (" + CString(cap.driver, sizeof cap.driver) + ")"});
   }
   return devices;
 }

@@ -28,8 +28,9 @@
 // Frame (one copy or decode per frame) and queues the buffer back. Timestamps are the buffer's
 // CLOCK_MONOTONIC timestamps (V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC), taken where the driver takes
 // them (V4L2_BUF_FLAG_TSTAMP_SRC_SOE / _EOF; uvcvideo stamps the start of the frame) and not
-// shifted to the exposure end; a driver without them is stamped with CLOCK_MONOTONIC at dequeue. `sequence` counts from 0 at Start from the driver's
-// sequence numbers; a gap counts as underruns (the driver had no free buffer).
+// shifted to the exposure end; a driver without them is stamped with CLOCK_MONOTONIC at dequeue.
+// `sequence` counts from 0 at Start from the driver's sequence numbers; a gap counts as underruns
+// (the driver had no free buffer).
 //
 // Failure modes (WaitFrame):
 //   - V4L2_BUF_FLAG_ERROR, a short payload (bytesused < the image size) or an MJPEG frame that
@@ -57,8 +58,8 @@
 namespace omnipolar::capture {
 
 struct V4l2Options {
-  std::string path;            // the device node, e.g. /dev/video0
-  std::uint32_t fourcc = 0;    // device format to use; 0 = choose (see above)
+  std::string path;          // the device node, e.g. /dev/video0
+  std::uint32_t fourcc = 0;  // device format to use; 0 = choose (see above)
 };
 
 class V4l2Backend : public Backend {

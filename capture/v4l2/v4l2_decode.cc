@@ -21,10 +21,10 @@ struct YuvCoefficients {
 constexpr int kFixedOne = 1 << 16;
 constexpr int Fixed(double x) { return static_cast<int>(x * kFixedOne + (x >= 0 ? 0.5 : -0.5)); }
 
-constexpr YuvCoefficients kLimited601{16, Fixed(255.0 / 219.0), Fixed(1.596027),
-                                      Fixed(0.391762), Fixed(0.812968), Fixed(2.017232)};
-constexpr YuvCoefficients kFull601{0, kFixedOne, Fixed(1.402), Fixed(0.344136), Fixed(0.714136),
-                                   Fixed(1.772)};
+constexpr YuvCoefficients kLimited601{
+    16, Fixed(255.0 / 219.0), Fixed(1.596027), Fixed(0.391762), Fixed(0.812968), Fixed(2.017232)};
+constexpr YuvCoefficients kFull601{
+    0, kFixedOne, Fixed(1.402), Fixed(0.344136), Fixed(0.714136), Fixed(1.772)};
 
 inline std::uint8_t Clamp8(int fixed_value) {
   const int v = (fixed_value + kFixedOne / 2) >> 16;
@@ -71,10 +71,9 @@ Frame DecodeYuyv(const std::uint8_t* src, std::size_t src_stride_bytes, int widt
   return frame;
 }
 
-Result<Frame> DecodeMjpeg(const std::uint8_t* data, std::size_t size_bytes, int width,
-                          int height, PixelFormat out) {
-  const cv::Mat encoded(1, static_cast<int>(size_bytes), CV_8UC1,
-                        const_cast<std::uint8_t*>(data));
+Result<Frame> DecodeMjpeg(const std::uint8_t* data, std::size_t size_bytes, int width, int height,
+                          PixelFormat out) {
+  const cv::Mat encoded(1, static_cast<int>(size_bytes), CV_8UC1, const_cast<std::uint8_t*>(data));
   const bool grey = out == PixelFormat::kMono8;
   const int flags =
       (grey ? cv::IMREAD_GRAYSCALE : cv::IMREAD_COLOR) | cv::IMREAD_IGNORE_ORIENTATION;
@@ -85,8 +84,8 @@ Result<Frame> DecodeMjpeg(const std::uint8_t* data, std::size_t size_bytes, int 
     return Status(ErrorCode::kIoError, std::string("MJPEG frame does not decode: ") + e.what());
   }
   if (decoded.empty()) {
-    return Status(ErrorCode::kIoError, "MJPEG frame does not decode (" +
-                                           std::to_string(size_bytes) + " bytes)");
+    return Status(ErrorCode::kIoError,
+                  "MJPEG frame does not decode (" + std::to_string(size_bytes) + " bytes)");
   }
   if (decoded.cols != width || decoded.rows != height) {
     return Status(ErrorCode::kIoError, "MJPEG frame decodes to " + std::to_string(decoded.cols) +

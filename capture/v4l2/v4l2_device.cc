@@ -80,24 +80,42 @@ Result<std::unique_ptr<V4l2Device>> OpenSystemV4l2Device(const std::string& path
 
 std::string V4l2IoctlName(unsigned long request) {
   switch (request) {
-    case VIDIOC_QUERYCAP: return "VIDIOC_QUERYCAP";
-    case VIDIOC_ENUM_FMT: return "VIDIOC_ENUM_FMT";
-    case VIDIOC_G_FMT: return "VIDIOC_G_FMT";
-    case VIDIOC_S_FMT: return "VIDIOC_S_FMT";
-    case VIDIOC_TRY_FMT: return "VIDIOC_TRY_FMT";
-    case VIDIOC_ENUM_FRAMEINTERVALS: return "VIDIOC_ENUM_FRAMEINTERVALS";
-    case VIDIOC_G_PARM: return "VIDIOC_G_PARM";
-    case VIDIOC_S_PARM: return "VIDIOC_S_PARM";
-    case VIDIOC_QUERYCTRL: return "VIDIOC_QUERYCTRL";
-    case VIDIOC_G_CTRL: return "VIDIOC_G_CTRL";
-    case VIDIOC_S_CTRL: return "VIDIOC_S_CTRL";
-    case VIDIOC_REQBUFS: return "VIDIOC_REQBUFS";
-    case VIDIOC_QUERYBUF: return "VIDIOC_QUERYBUF";
-    case VIDIOC_QBUF: return "VIDIOC_QBUF";
-    case VIDIOC_DQBUF: return "VIDIOC_DQBUF";
-    case VIDIOC_STREAMON: return "VIDIOC_STREAMON";
-    case VIDIOC_STREAMOFF: return "VIDIOC_STREAMOFF";
-    default: break;
+    case VIDIOC_QUERYCAP:
+      return "VIDIOC_QUERYCAP";
+    case VIDIOC_ENUM_FMT:
+      return "VIDIOC_ENUM_FMT";
+    case VIDIOC_G_FMT:
+      return "VIDIOC_G_FMT";
+    case VIDIOC_S_FMT:
+      return "VIDIOC_S_FMT";
+    case VIDIOC_TRY_FMT:
+      return "VIDIOC_TRY_FMT";
+    case VIDIOC_ENUM_FRAMEINTERVALS:
+      return "VIDIOC_ENUM_FRAMEINTERVALS";
+    case VIDIOC_G_PARM:
+      return "VIDIOC_G_PARM";
+    case VIDIOC_S_PARM:
+      return "VIDIOC_S_PARM";
+    case VIDIOC_QUERYCTRL:
+      return "VIDIOC_QUERYCTRL";
+    case VIDIOC_G_CTRL:
+      return "VIDIOC_G_CTRL";
+    case VIDIOC_S_CTRL:
+      return "VIDIOC_S_CTRL";
+    case VIDIOC_REQBUFS:
+      return "VIDIOC_REQBUFS";
+    case VIDIOC_QUERYBUF:
+      return "VIDIOC_QUERYBUF";
+    case VIDIOC_QBUF:
+      return "VIDIOC_QBUF";
+    case VIDIOC_DQBUF:
+      return "VIDIOC_DQBUF";
+    case VIDIOC_STREAMON:
+      return "VIDIOC_STREAMON";
+    case VIDIOC_STREAMOFF:
+      return "VIDIOC_STREAMOFF";
+    default:
+      break;
   }
   char text[32];
   std::snprintf(text, sizeof text, "ioctl 0x%lx", request);

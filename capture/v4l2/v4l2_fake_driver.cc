@@ -26,9 +26,7 @@ class FakeHandle : public V4l2Device {
   int Munmap(void* address, std::size_t length) override {
     return driver_->Munmap(address, length);
   }
-  int Poll(int timeout_ms, short* revents) override {
-    return driver_->Poll(timeout_ms, revents);
-  }
+  int Poll(int timeout_ms, short* revents) override { return driver_->Poll(timeout_ms, revents); }
 
  private:
   std::shared_ptr<FakeV4l2Driver> driver_;
@@ -48,8 +46,7 @@ FakeV4l2Driver::FakeV4l2Driver(Settings settings) : settings_(std::move(settings
   if (initial.width == 0) {
     initial.width = 640;
     initial.height = 480;
-    initial.pixelformat =
-        settings_.formats.empty() ? V4L2_PIX_FMT_YUYV : settings_.formats.front();
+    initial.pixelformat = settings_.formats.empty() ? V4L2_PIX_FMT_YUYV : settings_.formats.front();
   }
   format_ = Fit(initial);
   if (settings_.exposure_controls) {

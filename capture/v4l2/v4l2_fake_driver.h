@@ -39,30 +39,29 @@ class FakeV4l2Driver : public std::enable_shared_from_this<FakeV4l2Driver> {
     std::string card = "Fake UVC Camera";
     std::string driver = "uvcvideo";
     std::uint32_t device_caps = V4L2_CAP_VIDEO_CAPTURE | V4L2_CAP_STREAMING;
-    std::vector<std::uint32_t> formats = {V4L2_PIX_FMT_GREY, V4L2_PIX_FMT_YUYV,
-                                          V4L2_PIX_FMT_MJPEG};
+    std::vector<std::uint32_t> formats = {V4L2_PIX_FMT_GREY, V4L2_PIX_FMT_YUYV, V4L2_PIX_FMT_MJPEG};
     // The sensor's sizes: [min, max], width a multiple of width_step, height of height_step.
     std::uint32_t min_size = 16, max_width = 1280, max_height = 960;
     std::uint32_t width_step = 16, height_step = 2;
-    std::uint32_t row_alignment = 64;   // bytesperline is padded to a multiple of this
-    v4l2_pix_format initial{};          // G_FMT before any S_FMT; set by the constructor
+    std::uint32_t row_alignment = 64;  // bytesperline is padded to a multiple of this
+    v4l2_pix_format initial{};         // G_FMT before any S_FMT; set by the constructor
     std::uint32_t quantization = V4L2_QUANTIZATION_DEFAULT;
-    bool try_fmt = true;                // false: VIDIOC_TRY_FMT answers ENOTTY
+    bool try_fmt = true;  // false: VIDIOC_TRY_FMT answers ENOTTY
     bool timeperframe = true;
     std::vector<std::uint32_t> rates_hz = {30, 15, 5};  // discrete intervals 1/rate
-    bool exposure_controls = true;      // EXPOSURE_AUTO, EXPOSURE_ABSOLUTE (3..2047 x 100 us)
-    bool gain_control = true;           // GAIN 0..255 step 1, AUTOGAIN
+    bool exposure_controls = true;  // EXPOSURE_AUTO, EXPOSURE_ABSOLUTE (3..2047 x 100 us)
+    bool gain_control = true;       // GAIN 0..255 step 1, AUTOGAIN
     std::uint32_t max_buffers = 32;
   };
 
   struct Event {
-    std::vector<std::uint8_t> payload;     // copied into the buffer
+    std::vector<std::uint8_t> payload;       // copied into the buffer
     std::optional<std::uint32_t> bytesused;  // default: payload size (capped to the buffer)
-    std::uint32_t flags = 0;               // e.g. V4L2_BUF_FLAG_ERROR
-    int dqbuf_errno = 0;                   // non-zero: VIDIOC_DQBUF fails with it, no buffer
-    std::uint32_t sequence_skip = 0;       // frames the driver dropped before this one
-    std::optional<timeval> timestamp;      // default: CLOCK_MONOTONIC at DQBUF
-    bool monotonic_flag = true;            // V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC, else UNKNOWN
+    std::uint32_t flags = 0;                 // e.g. V4L2_BUF_FLAG_ERROR
+    int dqbuf_errno = 0;                     // non-zero: VIDIOC_DQBUF fails with it, no buffer
+    std::uint32_t sequence_skip = 0;         // frames the driver dropped before this one
+    std::optional<timeval> timestamp;        // default: CLOCK_MONOTONIC at DQBUF
+    bool monotonic_flag = true;              // V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC, else UNKNOWN
   };
 
   FakeV4l2Driver();
@@ -76,7 +75,7 @@ class FakeV4l2Driver : public std::enable_shared_from_this<FakeV4l2Driver> {
   void Replug();
 
   // Observations.
-  std::vector<std::string> calls() const;      // ioctl names, "mmap", "munmap", in order
+  std::vector<std::string> calls() const;  // ioctl names, "mmap", "munmap", in order
   void ClearCalls();
   int open_handles() const;
   int mapped_buffers() const;
@@ -100,7 +99,7 @@ class FakeV4l2Driver : public std::enable_shared_from_this<FakeV4l2Driver> {
     std::vector<std::uint8_t> memory;
     bool queued = false;  // owned by the driver (incoming queue)
     int maps = 0;
-    v4l2_buffer last{};   // as last dequeued
+    v4l2_buffer last{};  // as last dequeued
   };
   struct ControlState {
     v4l2_queryctrl info{};

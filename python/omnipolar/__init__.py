@@ -1,36 +1,13 @@
 """omnipolar: capture, calibration and epipolar geometry for central catadioptric cameras.
 
 The geometry follows Svoboda & Pajdla, *Epipolar Geometry for Central Catadioptric Cameras*
-(IJCV 2002); conventions are in DESIGN.md §2. Arrays are float64 numpy arrays; lengths in mm,
+(IJCV 2002); conventions are in docs/design.md §2. Arrays are float64 numpy arrays; lengths in mm,
 angles in radians, pixels (u = column, v = row).
 """
 
-from omnipolar._core import (
-    Camera,
-    EllipticCamera,
-    HyperbolicCamera,
-    ParabolicCamera,
-    UnifiedCamera,
-    annulus_mask,
-    conic_distance,
-    conic_kind,
-    decompose_essential,
-    epipolar_arc,
-    epipolar_conic,
-    epipoles,
-    essential_from_motion,
-    estimate_essential,
-    estimate_essential_robust,
-    match_features,
-    refine_motion,
-    sampson_error_px,
-    select_motion,
-    synthetic_scene,
-)
-
-__version__ = "0.1.0"
-
-__all__ = [
+# The geometry is loaded on first use (PEP 562), so that a package that needs no C++, such as
+# omnipolar.rig, imports without the extension and its camera stack (docs/design.md §1).
+_GEOMETRY = (
     "Camera",
     "EllipticCamera",
     "HyperbolicCamera",
@@ -51,4 +28,22 @@ __all__ = [
     "sampson_error_px",
     "select_motion",
     "synthetic_scene",
-]
+)
+
+__version__ = "0.1.0"
+
+__all__ = list(_GEOMETRY)
+
+
+def __getattr__(name: str):
+    if name in _GEOMETRY:
+        from omnipolar import _core
+
+        value = getattr(_core, name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'omnipolar' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -22,5 +22,14 @@ from omnipolar._core.capture import (
     save_frame,
 )
 
-__all__ = ["CaptureError", "CaptureTimeout", "Device", "DeviceLost", "Frame", "backends",
-           "devices", "open", "save_frame"]
+__all__ = [
+    "CaptureError",
+    "CaptureTimeout",
+    "Device",
+    "DeviceLost",
+    "Frame",
+    "backends",
+    "devices",
+    "open",
+    "save_frame",
+]

@@ -10,8 +10,9 @@ Stages (each timed): features in the mirror annulus matched mutually with a rati
 (``op.estimate_essential_robust``) -> refinement of (R, t on the unit sphere) by Ceres on the
 inliers' pixel Sampson error, with its covariance (``op.refine_motion``) -> residuals, epipoles,
 conics and physical arcs under the refined motion. Residuals are the first-order geometric
-error of each pair in pixels (both images' noise), the quantity the refinement minimises. Manual correspondences (``matches=``, e.g.
-pairs a person clicked) skip the first stage and go through the same estimator.
+error of each pair in pixels (both images' noise), the quantity the refinement minimises.
+Manual correspondences (``matches=``, e.g. pairs a person clicked) skip the first stage and go
+through the same estimator.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ class PairError(ValueError):
 class PairOptions:
     detector: str = "akaze"
     ratio: float = 0.8
-    threshold_px: float = 2.0     # RANSAC inlier threshold, distance from the epipolar conics
+    threshold_px: float = 2.0  # RANSAC inlier threshold, distance from the epipolar conics
     inlier_threshold_sigma: float = 3.0  # refinement's inlier re-selection, in noise sigmas
     seed: int = 0
     arc_samples: int = 256
@@ -44,22 +45,22 @@ class PairOptions:
 
 @dataclass
 class PairResult:
-    E: np.ndarray                        # R [t]x scaled to unit Frobenius norm
+    E: np.ndarray  # R [t]x scaled to unit Frobenius norm
     R: np.ndarray
-    t: np.ndarray                        # unit: the direction of camera B's centre in A's frame
-    u_a: np.ndarray                      # (N, 2) px, every match
+    t: np.ndarray  # unit: the direction of camera B's centre in A's frame
+    u_a: np.ndarray  # (N, 2) px, every match
     u_b: np.ndarray
-    inliers: np.ndarray                  # (N,) bool, as the refinement re-selected them
-    residuals_px: np.ndarray             # (N,) geometric (Sampson) pixel error, refined motion
-    covariance: np.ndarray               # (5, 5): rotation vector (rad), t tangent (rad)
+    inliers: np.ndarray  # (N,) bool, as the refinement re-selected them
+    residuals_px: np.ndarray  # (N,) geometric (Sampson) pixel error, refined motion
+    covariance: np.ndarray  # (5, 5): rotation vector (rad), t tangent (rad)
     sigma_rotation_deg: float
     sigma_translation_deg: float
-    epipoles_a: np.ndarray               # (2, 2) px, images of +-t's line in A
+    epipoles_a: np.ndarray  # (2, 2) px, images of +-t's line in A
     epipoles_b: np.ndarray
-    points: np.ndarray                   # (M, 2) px in A, the points whose conics are given
-    conics: np.ndarray                   # (M, 3, 3) in B's pixels
+    points: np.ndarray  # (M, 2) px in A, the points whose conics are given
+    conics: np.ndarray  # (M, 3, 3) in B's pixels
     conic_kinds: list[str]
-    arcs: list[np.ndarray]               # physical arcs in B, (K, 2) with NaN rows between pieces
+    arcs: list[np.ndarray]  # physical arcs in B, (K, 2) with NaN rows between pieces
     manual: bool
     timings_ms: dict[str, float] = field(default_factory=dict)
 
@@ -73,26 +74,41 @@ class PairResult:
 
     def to_dict(self) -> dict:
         return {
-            "E": _listed(self.E), "R": _listed(self.R), "t": _listed(self.t),
-            "matches": int(len(self.u_a)), "num_inliers": self.num_inliers,
+            "E": _listed(self.E),
+            "R": _listed(self.R),
+            "t": _listed(self.t),
+            "matches": int(len(self.u_a)),
+            "num_inliers": self.num_inliers,
             "inliers": [bool(v) for v in self.inliers],
-            "u_a": _listed(self.u_a), "u_b": _listed(self.u_b),
+            "u_a": _listed(self.u_a),
+            "u_b": _listed(self.u_b),
             "residuals_px": _listed(self.residuals_px),
             "median_residual_px": self.median_residual_px,
             "covariance": _listed(self.covariance),
             "sigma_rotation_deg": self.sigma_rotation_deg,
             "sigma_translation_deg": self.sigma_translation_deg,
-            "epipoles_a": _listed(self.epipoles_a), "epipoles_b": _listed(self.epipoles_b),
-            "points": _listed(self.points), "conics": _listed(self.conics),
-            "conic_kinds": list(self.conic_kinds), "arcs": [_listed(a) for a in self.arcs],
-            "manual": self.manual, "timings_ms": dict(self.timings_ms),
+            "epipoles_a": _listed(self.epipoles_a),
+            "epipoles_b": _listed(self.epipoles_b),
+            "points": _listed(self.points),
+            "conics": _listed(self.conics),
+            "conic_kinds": list(self.conic_kinds),
+            "arcs": [_listed(a) for a in self.arcs],
+            "manual": self.manual,
+            "timings_ms": dict(self.timings_ms),
         }
 
 
-def estimate_pair(image_a: np.ndarray | None, image_b: np.ndarray | None, cam_a, cam_b, *,
-                  matches: tuple[np.ndarray, np.ndarray] | None = None,
-                  points: np.ndarray | None = None, options: PairOptions | None = None,
-                  progress: Callable[[str, float], None] | None = None) -> PairResult:
+def estimate_pair(
+    image_a: np.ndarray | None,
+    image_b: np.ndarray | None,
+    cam_a,
+    cam_b,
+    *,
+    matches: tuple[np.ndarray, np.ndarray] | None = None,
+    points: np.ndarray | None = None,
+    options: PairOptions | None = None,
+    progress: Callable[[str, float], None] | None = None,
+) -> PairResult:
     """E, (R, t), inliers, covariance and conics for a frame pair. ``matches`` (u_a, u_b),
     each (N, 2) px, replaces feature matching (the images may then be None). ``points``: (M, 2)
     px in image A whose conics and arcs in B are returned. ``progress(stage, fraction)`` is
@@ -106,8 +122,9 @@ def estimate_pair(image_a: np.ndarray | None, image_b: np.ndarray | None, cam_a,
         if image_a is None or image_b is None:
             raise ValueError("estimate_pair needs two images, or matches=(u_a, u_b)")
         clock = time.perf_counter()
-        found = op.match_features(image_a, image_b, cam_a, cam_b, detector=options.detector,
-                                  ratio=options.ratio)
+        found = op.match_features(
+            image_a, image_b, cam_a, cam_b, detector=options.detector, ratio=options.ratio
+        )
         u_a, u_b = found["u1"], found["u2"]
         timings["features"] = _ms_since(clock)
     else:
@@ -119,14 +136,15 @@ def estimate_pair(image_a: np.ndarray | None, image_b: np.ndarray | None, cam_a,
 
     clock = time.perf_counter()
     try:
-        robust = op.estimate_essential_robust(u_a, u_b, cam_a, cam_b,
-                                              threshold_px=options.threshold_px,
-                                              seed=options.seed)
+        robust = op.estimate_essential_robust(
+            u_a, u_b, cam_a, cam_b, threshold_px=options.threshold_px, seed=options.seed
+        )
     except ValueError as error:
         raise PairError(f"robust E failed on {len(u_a)} matches: {error}") from error
     timings["robust"] = _ms_since(clock)
-    _refuse_pure_rotation(u_a[robust["inliers"]], u_b[robust["inliers"]], cam_a, cam_b,
-                          options.threshold_px)
+    _refuse_pure_rotation(
+        u_a[robust["inliers"]], u_b[robust["inliers"]], cam_a, cam_b, options.threshold_px
+    )
     report("robust", 0.5)
 
     clock = time.perf_counter()
@@ -134,9 +152,16 @@ def estimate_pair(image_a: np.ndarray | None, image_b: np.ndarray | None, cam_a,
     # pixel residual (3 sigma) and positive depth, so that high-leverage false positives drop
     # out and missed inliers come back (bench/accuracy_vs_crb.py: 2.2x -> 1.09x the CRB).
     try:
-        refined = op.refine_motion(robust["R"], robust["t"], u_a, u_b, cam_a, cam_b,
-                                   inliers=robust["inliers"],
-                                   inlier_threshold_sigma=options.inlier_threshold_sigma)
+        refined = op.refine_motion(
+            robust["R"],
+            robust["t"],
+            u_a,
+            u_b,
+            cam_a,
+            cam_b,
+            inliers=robust["inliers"],
+            inlier_threshold_sigma=options.inlier_threshold_sigma,
+        )
     except ValueError as error:
         raise PairError(f"refinement failed: {error}") from error
     E = refined["E"] / np.linalg.norm(refined["E"])  # unit Frobenius norm, as estimate_essential
@@ -149,34 +174,57 @@ def estimate_pair(image_a: np.ndarray | None, image_b: np.ndarray | None, cam_a,
     R, t = refined["R"], refined["t"]
     e_a, e_b = op.epipoles(E, cam_a, cam_b)
     points = np.zeros((0, 2)) if points is None else _points(points, "points")
-    conics = (op.epipolar_conic(E, points, cam_a, cam_b) if len(points)
-              else np.zeros((0, 3, 3)))
+    conics = op.epipolar_conic(E, points, cam_a, cam_b) if len(points) else np.zeros((0, 3, 3))
     kinds = [op.conic_kind(A) for A in conics]
-    arcs = [op.epipolar_arc(E, p, cam_a, cam_b, R=R, t=t, samples=options.arc_samples)
-            for p in points]
+    arcs = [
+        op.epipolar_arc(E, p, cam_a, cam_b, R=R, t=t, samples=options.arc_samples) for p in points
+    ]
     timings["conics"] = _ms_since(clock)
     timings["total"] = _ms_since(start)
     report("done", 1.0)
-    return PairResult(E=E, R=R, t=t, u_a=u_a, u_b=u_b, inliers=inliers, residuals_px=residuals,
-                      covariance=refined["covariance"],
-                      sigma_rotation_deg=refined["sigma_rotation_deg"],
-                      sigma_translation_deg=refined["sigma_translation_deg"],
-                      epipoles_a=e_a, epipoles_b=e_b, points=points, conics=conics,
-                      conic_kinds=kinds, arcs=arcs, manual=matches is not None,
-                      timings_ms=timings)
+    return PairResult(
+        E=E,
+        R=R,
+        t=t,
+        u_a=u_a,
+        u_b=u_b,
+        inliers=inliers,
+        residuals_px=residuals,
+        covariance=refined["covariance"],
+        sigma_rotation_deg=refined["sigma_rotation_deg"],
+        sigma_translation_deg=refined["sigma_translation_deg"],
+        epipoles_a=e_a,
+        epipoles_b=e_b,
+        points=points,
+        conics=conics,
+        conic_kinds=kinds,
+        arcs=arcs,
+        manual=matches is not None,
+        timings_ms=timings,
+    )
 
 
-def conic_for_point(E: np.ndarray, u_a, cam_a, cam_b, R: np.ndarray | None = None,
-                    t: np.ndarray | None = None, samples: int = 256) -> dict:
+def conic_for_point(
+    E: np.ndarray,
+    u_a,
+    cam_a,
+    cam_b,
+    R: np.ndarray | None = None,
+    t: np.ndarray | None = None,
+    samples: int = 256,
+) -> dict:
     """The epipolar conic in image B of pixel u_a of image A, its kind, its physical arc (the
     imaged part of the whole conic when R, t are not given) and B's epipoles."""
     u = _points(u_a, "u_a").reshape(-1)
     if u.shape != (2,):
         raise ValueError(f"u_a must be one pixel (2,), got shape {np.shape(u_a)}")
     conic = op.epipolar_conic(E, u, cam_a, cam_b)
-    return {"conic": conic, "kind": op.conic_kind(conic),
-            "arc": op.epipolar_arc(E, u, cam_a, cam_b, R=R, t=t, samples=samples),
-            "epipoles_b": op.epipoles(E, cam_a, cam_b)[1]}
+    return {
+        "conic": conic,
+        "kind": op.conic_kind(conic),
+        "arc": op.epipolar_arc(E, u, cam_a, cam_b, R=R, t=t, samples=samples),
+        "epipoles_b": op.epipoles(E, cam_a, cam_b)[1],
+    }
 
 
 def _refuse_pure_rotation(u_a, u_b, cam_a, cam_b, threshold_px: float) -> None:
@@ -191,7 +239,8 @@ def _refuse_pure_rotation(u_a, u_b, cam_a, cam_b, threshold_px: float) -> None:
         raise PairError(
             f"no baseline: a pure rotation explains the {len(u_a)} inliers to a median "
             f"{np.median(error):.2f} px (threshold {threshold_px} px); move the rig along the "
-            "rail between the frames")
+            "rail between the frames"
+        )
 
 
 def _manual_matches(matches) -> tuple[np.ndarray, np.ndarray]:

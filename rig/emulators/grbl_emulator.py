@@ -41,9 +41,28 @@ def default_settings(axes: str) -> dict[int, float]:
     """GRBL's defaults for the general settings; per-axis ones for a rail (X, mm) and a
     turntable (A, degrees) homing towards their low ends."""
     settings: dict[int, float] = {
-        0: 10, 1: 25, 2: 0, 3: 0, 4: 0, 5: 0, 6: 0, 10: 1, 11: 0.010, 12: 0.002, 13: 0,
-        20: 1, 21: 1, 22: 1, 23: 0, 24: 100.0, 25: 1000.0, 26: 25, 27: 1.0,
-        30: 1000, 31: 0, 32: 0,
+        0: 10,
+        1: 25,
+        2: 0,
+        3: 0,
+        4: 0,
+        5: 0,
+        6: 0,
+        10: 1,
+        11: 0.010,
+        12: 0.002,
+        13: 0,
+        20: 1,
+        21: 1,
+        22: 1,
+        23: 0,
+        24: 100.0,
+        25: 1000.0,
+        26: 25,
+        27: 1.0,
+        30: 1000,
+        31: 0,
+        32: 0,
     }
     for index, letter in enumerate(axes):
         rotary = letter in "ABC"
@@ -79,14 +98,25 @@ class GrblEmulator(PtyDevice):
     the host opens the port, like an Arduino Uno on DTR; ``boot_s``: time until the banner,
     during which input is lost."""
 
-    def __init__(self, axes: str = "XYZA", *, settings: dict[int, float] | None = None,
-                 start_position: dict[str, float] | None = None, force_origin: bool = True,
-                 reset_on_open: bool = False, boot_s: float = 0.05, link_path: str | None = None,
-                 version: str = "1.1h") -> None:
+    def __init__(
+        self,
+        axes: str = "XYZA",
+        *,
+        settings: dict[int, float] | None = None,
+        start_position: dict[str, float] | None = None,
+        force_origin: bool = True,
+        reset_on_open: bool = False,
+        boot_s: float = 0.05,
+        link_path: str | None = None,
+        version: str = "1.1h",
+    ) -> None:
         super().__init__(link_path=link_path, name="grbl")
         axes = axes.upper()
-        if not axes or any(a not in _REPORT_ORDER for a in axes) or axes != "".join(
-                sorted(axes, key=_REPORT_ORDER.index)):
+        if (
+            not axes
+            or any(a not in _REPORT_ORDER for a in axes)
+            or axes != "".join(sorted(axes, key=_REPORT_ORDER.index))
+        ):
             raise ValueError(f"axes must be letters of {_REPORT_ORDER} in that order, got {axes!r}")
         self.axes = axes
         self.settings = {**default_settings(axes), **(settings or {})}
@@ -185,8 +215,14 @@ class GrblEmulator(PtyDevice):
     # --- PtyDevice hooks ---------------------------------------------------------------------
 
     def busy(self) -> bool:
-        return bool(self._move or self._planner or self._homing or self._dwell_s is not None
-                    or self._booting_until is not None or self._blocked)
+        return bool(
+            self._move
+            or self._planner
+            or self._homing
+            or self._dwell_s is not None
+            or self._booting_until is not None
+            or self._blocked
+        )
 
     def on_host_open(self, now: float) -> None:
         if self.reset_on_open:
@@ -249,9 +285,11 @@ class GrblEmulator(PtyDevice):
             self._line("[MSG:'$H'|'$X' to unlock]")
 
     def _soft_reset(self, now: float) -> None:
-        moving = self.state in ("Run", "Jog", "Home") or (
-            self.state == "Hold" and not self._hold_complete) or (
-            self._move is not None and self._move.velocity > 0)
+        moving = (
+            self.state in ("Run", "Jog", "Home")
+            or (self.state == "Hold" and not self._hold_complete)
+            or (self._move is not None and self._move.velocity > 0)
+        )
         if moving:
             code = 6 if self.state == "Home" else 3
             self._halt_abruptly()
@@ -436,8 +474,9 @@ class GrblEmulator(PtyDevice):
     def _jog(self, body: str) -> None:
         if self.state not in ("Idle", "Jog"):
             raise GcodeError(8)
-        block = interpret(parse_words(body), self.modal, self.axes, self._parser_position(),
-                          jog=True)
+        block = interpret(
+            parse_words(body), self.modal, self.axes, self._parser_position(), jog=True
+        )
         assert block.target is not None
         if self.settings[20] and not self._within_travel(block.target):
             raise GcodeError(15)
@@ -529,8 +568,9 @@ class GrblEmulator(PtyDevice):
                 if not self._planner or holding:
                     break
                 block = self._planner.popleft()
-                self._move = VectorMove(tuple(self._counter), block.target, block.speed,
-                                        block.accel)
+                self._move = VectorMove(
+                    tuple(self._counter), block.target, block.speed, block.accel
+                )
             before = self._move.position
             leftover = self._move.advance(dt, holding)
             after = self._move.position
@@ -621,8 +661,12 @@ class GrblEmulator(PtyDevice):
                 continue
             clear = switch - direction * pulloff
             t, plan = 0.0, []
-            for target, rate, pause in ((switch, seek, debounce), (clear, locate, 0.0),
-                                        (switch, locate, debounce), (clear, locate, 0.0)):
+            for target, rate, pause in (
+                (switch, seek, debounce),
+                (clear, locate, 0.0),
+                (switch, locate, debounce),
+                (clear, locate, 0.0),
+            ):
                 position = plan[-1][3] if plan else start
                 duration = abs(target - position) / rate
                 plan.append((t, t + duration, position, target))
@@ -642,8 +686,9 @@ class GrblEmulator(PtyDevice):
             position = plan[-1][3]
             for t0, t1, p0, p1 in plan:
                 if elapsed < t1:
-                    position = p0 + (p1 - p0) * max(0.0, elapsed - t0) / (t1 - t0) \
-                        if elapsed >= t0 else p0
+                    position = (
+                        p0 + (p1 - p0) * max(0.0, elapsed - t0) / (t1 - t0) if elapsed >= t0 else p0
+                    )
                     done = False
                     break
             step = position - self._physical[index]
@@ -712,8 +757,10 @@ class GrblEmulator(PtyDevice):
         motion = f"G{int(self.modal.motion)}" if self.modal.motion != 80.0 else "G80"
         units = "G20" if self.modal.inches else "G21"
         distance = "G91" if self.modal.incremental else "G90"
-        return (f"[GC:{motion} G54 G17 {units} {distance} G94 {self.modal.spindle} M9 T0 "
-                f"F{self.modal.feed_per_min:g} S0]")
+        return (
+            f"[GC:{motion} G54 G17 {units} {distance} G94 {self.modal.spindle} M9 T0 "
+            f"F{self.modal.feed_per_min:g} S0]"
+        )
 
     def _print_parameters(self) -> None:
         zeros = _coords([0.0] * len(self.axes))

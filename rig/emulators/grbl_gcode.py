@@ -84,8 +84,14 @@ class Block:
     dwell_s: float = 0.0
 
 
-def interpret(words: list[tuple[str, float]], modal: Modal, axes: str,
-              position: tuple[float, ...], *, jog: bool = False) -> Block:
+def interpret(
+    words: list[tuple[str, float]],
+    modal: Modal,
+    axes: str,
+    position: tuple[float, ...],
+    *,
+    jog: bool = False,
+) -> Block:
     """Turn one block of words into a ``Block``, updating ``modal`` (except for a jog, which
     never changes the parser state)."""
     seen: set[str] = set()
@@ -171,8 +177,10 @@ def interpret(words: list[tuple[str, float]], modal: Modal, axes: str,
     if non_modal == 92.0:
         if not axis_values:
             raise GcodeError(26)
-        modal.g92_offset = [position[i] - axis_values[i] if i in axis_values else offset[i]
-                            for i in range(len(axes))]
+        modal.g92_offset = [
+            position[i] - axis_values[i] if i in axis_values else offset[i]
+            for i in range(len(axes))
+        ]
         return Block("offset")
     if non_modal == 92.1:
         modal.g92_offset = [0.0] * len(axes)
@@ -193,8 +201,13 @@ def interpret(words: list[tuple[str, float]], modal: Modal, axes: str,
     return Block("move", target, rapid=modal.motion == 0.0, feed_per_min=modal.feed_per_min)
 
 
-def _target(axis_values: dict[int, float], position: tuple[float, ...], offset: list[float],
-            machine_coordinates: bool, incremental: bool) -> tuple[float, ...]:
+def _target(
+    axis_values: dict[int, float],
+    position: tuple[float, ...],
+    offset: list[float],
+    machine_coordinates: bool,
+    incremental: bool,
+) -> tuple[float, ...]:
     target = list(position)
     for index, value in axis_values.items():
         if machine_coordinates:

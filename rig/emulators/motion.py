@@ -13,8 +13,9 @@ import math
 class VectorMove:
     """Straight line from ``start`` to ``target``; speed along the line in units/s."""
 
-    def __init__(self, start: tuple[float, ...], target: tuple[float, ...], speed: float,
-                 accel: float) -> None:
+    def __init__(
+        self, start: tuple[float, ...], target: tuple[float, ...], speed: float, accel: float
+    ) -> None:
         self.start = start
         self.target = target
         self.delta = tuple(t - s for s, t in zip(start, target, strict=True))
@@ -73,8 +74,16 @@ class Axis1D:
     end stops of a non-wrapping axis: motion stops there.
     """
 
-    def __init__(self, position: float, max_speed: float, accel: float, *,
-                 wrap: float | None = None, low: float = -math.inf, high: float = math.inf):
+    def __init__(
+        self,
+        position: float,
+        max_speed: float,
+        accel: float,
+        *,
+        wrap: float | None = None,
+        low: float = -math.inf,
+        high: float = math.inf,
+    ):
         self.position = position
         self.velocity = 0.0
         self.max_speed = max_speed

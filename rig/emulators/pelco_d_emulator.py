@@ -31,13 +31,21 @@ class PelcoDEmulator(PtyDevice):
     """A head at ``address``. Speeds in deg/s (``max_speed_deg_s`` at speed 0x3F), limits in
     degrees (``tilt_range_deg`` are the mechanical end stops)."""
 
-    def __init__(self, address: int = 1, *, max_speed_deg_s: float = 90.0,
-                 turbo_speed_deg_s: float | None = None, accel_deg_s2: float = 720.0,
-                 positioning_speed_deg_s: float | None = None,
-                 tilt_range_deg: tuple[float, float] = (-90.0, 90.0),
-                 start_pan_deg: float = 0.0, start_tilt_deg: float = 0.0,
-                 calibration_s: float = 0.1, general_response: bool = True,
-                 link_path: str | None = None) -> None:
+    def __init__(
+        self,
+        address: int = 1,
+        *,
+        max_speed_deg_s: float = 90.0,
+        turbo_speed_deg_s: float | None = None,
+        accel_deg_s2: float = 720.0,
+        positioning_speed_deg_s: float | None = None,
+        tilt_range_deg: tuple[float, float] = (-90.0, 90.0),
+        start_pan_deg: float = 0.0,
+        start_tilt_deg: float = 0.0,
+        calibration_s: float = 0.1,
+        general_response: bool = True,
+        link_path: str | None = None,
+    ) -> None:
         super().__init__(link_path=link_path, name="pelco-d")
         self.address = address
         self.max_speed_deg_s = max_speed_deg_s
@@ -48,8 +56,9 @@ class PelcoDEmulator(PtyDevice):
         self.general_response = general_response
         fastest = max(self.turbo_speed_deg_s, self.positioning_speed_deg_s)
         self.pan = Axis1D(start_pan_deg % 360.0, fastest, accel_deg_s2, wrap=360.0)
-        self.tilt = Axis1D(start_tilt_deg, fastest, accel_deg_s2,
-                           low=tilt_range_deg[0], high=tilt_range_deg[1])
+        self.tilt = Axis1D(
+            start_tilt_deg, fastest, accel_deg_s2, low=tilt_range_deg[0], high=tilt_range_deg[1]
+        )
         self.presets: dict[int, tuple[float, float]] = {}
         self.alarms = 0
         self.frames_received: list[bytes] = []
@@ -131,8 +140,11 @@ class PelcoDEmulator(PtyDevice):
         self._last_tick = now
         self.pan.advance(dt)
         self.tilt.advance(dt)
-        if self._calibrating and now >= self._calibration_done_at and not (
-                self.pan.moving or self.tilt.moving):
+        if (
+            self._calibrating
+            and now >= self._calibration_done_at
+            and not (self.pan.moving or self.tilt.moving)
+        ):
             self._calibrating = False
 
     # --- commands ----------------------------------------------------------------------------
@@ -173,10 +185,12 @@ class PelcoDEmulator(PtyDevice):
         tilt_speed = self._speed(tilt_code)
         right, left = bool(command2 & 0x02), bool(command2 & 0x04)
         up, down = bool(command2 & 0x08), bool(command2 & 0x10)
-        self.pan.set_velocity(pan_speed if right and not left else -pan_speed
-                              if left and not right else 0.0)
-        self.tilt.set_velocity(tilt_speed if up and not down else -tilt_speed
-                               if down and not up else 0.0)
+        self.pan.set_velocity(
+            pan_speed if right and not left else -pan_speed if left and not right else 0.0
+        )
+        self.tilt.set_velocity(
+            tilt_speed if up and not down else -tilt_speed if down and not up else 0.0
+        )
 
     def _speed(self, code: int) -> float:
         if code in TURBO_CODES:
@@ -194,8 +208,9 @@ class PelcoDEmulator(PtyDevice):
 
     def _reply_general(self, command_checksum: int) -> None:
         if self.general_response:
-            self._reply(bytes((SYNC, self.address, self.alarms,
-                               (command_checksum + self.alarms) & 0xFF)))
+            self._reply(
+                bytes((SYNC, self.address, self.alarms, (command_checksum + self.alarms) & 0xFF))
+            )
 
     def _reply_extended(self, opcode: int, value: int) -> None:
         body = bytes((self.address, 0x00, opcode, value >> 8, value & 0xFF))

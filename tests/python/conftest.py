@@ -20,12 +20,18 @@ def intrinsics(f, skew=0.0, aspect=1.0, c=(512.0, 510.0)):
 
 CAMERAS = {
     "hyperbolic": lambda: op.HyperbolicCamera(
-        a=28.1, b=23.4, K=intrinsics(1300, 0.8, 0.992), Rc=rotation([1, 0.3, 0], 0.01),
-        rim_radius=30.0),
+        a=28.1,
+        b=23.4,
+        K=intrinsics(1300, 0.8, 0.992),
+        Rc=rotation([1, 0.3, 0], 0.01),
+        rim_radius=30.0,
+    ),
     "elliptic": lambda: op.EllipticCamera(
-        a=30.0, b=20.0, K=intrinsics(540, 0.3, 0.993), Rc=rotation([0.2, 1, 0], 0.008)),
+        a=30.0, b=20.0, K=intrinsics(540, 0.3, 0.993), Rc=rotation([0.2, 1, 0], 0.008)
+    ),
     "parabolic": lambda: op.ParabolicCamera(
-        b=20.0, K=intrinsics(12.0, 0.01, 1.008), Rc=rotation([0, 0, 1], 0.17), rim_radius=40.0),
+        b=20.0, K=intrinsics(12.0, 0.01, 1.008), Rc=rotation([0, 0, 1], 0.17), rim_radius=40.0
+    ),
     "unified": lambda: op.UnifiedCamera(xi=0.9, K=intrinsics(300, 0.2, 1.003)),
 }
 

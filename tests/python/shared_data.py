@@ -20,7 +20,8 @@ def _find() -> Path:
             return Path(candidate)
     raise FileNotFoundError(
         f"the real image sets are not in any of {[str(c) for c in _CANDIDATES if c]}; "
-        "set OMNIPOLAR_SHARED_DATA to the shared/data folder")
+        "set OMNIPOLAR_SHARED_DATA to the shared/data folder"
+    )
 
 
 DATA = _find()

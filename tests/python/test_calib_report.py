@@ -12,19 +12,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
+from shared_data import DATA
 
 from omnipolar import calib
 from omnipolar._core import calib as _calib
-from omnipolar.calib import cli
+from omnipolar.app import calibrate_cli as cli
+from omnipolar.app.cli import main as omnipolar_main
 from omnipolar.calib.report import write_report
 
-from shared_data import DATA
 VMR = DATA / "ocamcalib_vmr"
 MEI = DATA / "mei_paracatadioptric"
 GSOC = DATA / "opencv_omnidir_gsoc" / "omnidir_images"
 
-needs_data = pytest.mark.skipif(not VMR.is_dir() or not MEI.is_dir(),
-                                reason=f"real sets not in {DATA}")
+needs_data = pytest.mark.skipif(
+    not VMR.is_dir() or not MEI.is_dir(), reason=f"real sets not in {DATA}"
+)
 
 # OpenCV's cv2.omnidir.calibrate on the set's reference corners, unified model without
 # distortion, gives 0.36 px (ocamcalib_vmr/SOURCE.md); our corners and fit measured 0.364 px.
@@ -56,10 +58,25 @@ def grey(path: Path) -> np.ndarray:
 @pytest.fixture(scope="module")
 def vmr_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("vmr_report")
-    code = cli.main(["calibrate", str(VMR), "--board", "6x7", "--square-mm", "30", "--model",
-                     "unified", "--out", str(out / "report"), "--export-opencv",
-                     str(out / "omnidir.yml"), "--export-kalibr", str(out / "camchain.yaml"),
-                     "--quiet"])
+    code = omnipolar_main(
+        [
+            "calibrate",
+            str(VMR),
+            "--board",
+            "6x7",
+            "--square-mm",
+            "30",
+            "--model",
+            "unified",
+            "--out",
+            str(out / "report"),
+            "--export-opencv",
+            str(out / "omnidir.yml"),
+            "--export-kalibr",
+            str(out / "camchain.yaml"),
+            "--quiet",
+        ]
+    )
     return code, out
 
 
@@ -82,8 +99,10 @@ def test_report_files_exist_and_are_not_trivial(vmr_run):
     assert sum(doc["figures"]["coverage"]["corner_counts"]) == 420
     # The exports read back as the calibrated camera (fitted without skew for Kalibr).
     K = np.array(doc["calibration"]["K"])
-    for read in (calib.read_opencv_omnidir(out / "omnidir.yml"),
-                 calib.read_kalibr_camchain(out / "camchain.yaml")):
+    for read in (
+        calib.read_opencv_omnidir(out / "omnidir.yml"),
+        calib.read_kalibr_camchain(out / "camchain.yaml"),
+    ):
         np.testing.assert_allclose(read.camera.K, K, rtol=1e-12)
         assert read.camera.xi == pytest.approx(doc["calibration"]["mirror_params"][0], rel=1e-12)
     assert K[0, 1] == 0.0
@@ -100,8 +119,9 @@ def test_report_numbers_are_the_calibration_result(vmr_run):
     for v, c in zip(doc["views"], corners):
         np.testing.assert_array_equal(np.array(v["corners_px"]), c)
     board = cli.board_points(6, 7, 30.0)
-    result = calib.calibrate([board] * 10, corners, model="unified", image_size=(1024, 768),
-                             fix_skew=True)
+    result = calib.calibrate(
+        [board] * 10, corners, model="unified", image_size=(1024, 768), fix_skew=True
+    )
     cal = doc["calibration"]
     assert cal["rms_px"] == result.rms_px
     assert [v["rms_px"] for v in doc["views"]] == result.per_view_rms_px
@@ -138,8 +158,12 @@ def test_mei_our_corners_calibrate_better_than_the_reference_corners():
     assert all(c is not None for c in ours)
     board = cli.board_points(6, 8, 42.0)
     mine = calib.calibrate([board] * 10, ours, model="unified", image_size=(1280, 1024))
-    theirs = calib.calibrate([refs[n][1] for n in names], [refs[n][0] for n in names],
-                             model="unified", image_size=(1280, 1024))
+    theirs = calib.calibrate(
+        [refs[n][1] for n in names],
+        [refs[n][0] for n in names],
+        model="unified",
+        image_size=(1280, 1024),
+    )
     assert not mine.rejected
     assert mine.rms_px < theirs.rms_px
     assert mine.rms_px < 0.8
@@ -158,8 +182,24 @@ def test_gsoc_with_lens_distortion(tmp_path):
     folder.mkdir()
     for i in (1, 4, 7, 10, 13, 16):
         shutil.copy(GSOC / f"{i}.jpg", folder)
-    assert cli.main(["calibrate", str(folder), "--board", "6x9", "--square-mm", "50",
-                     "--distortion", "radtan", "--out", str(tmp_path / "r"), "--quiet"]) == 0
+    assert (
+        omnipolar_main(
+            [
+                "calibrate",
+                str(folder),
+                "--board",
+                "6x9",
+                "--square-mm",
+                "50",
+                "--distortion",
+                "radtan",
+                "--out",
+                str(tmp_path / "r"),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     doc = json.loads((tmp_path / "r" / "report.json").read_text())
     assert [v["name"] for v in doc["views"]] == [f"{i}.jpg" for i in (1, 4, 7, 10, 13, 16)]
     assert all(v["used"] and len(v["corners_px"]) == 54 for v in doc["views"])
@@ -186,8 +226,23 @@ def test_replay_of_a_recording_folder_reads_the_same_views(tmp_path):
     assert len(replay_images) == 4
     for a, b in zip(images, replay_images):
         np.testing.assert_array_equal(a, b)
-    assert cli.main(["calibrate", f"replay://{folder}", "--board", "6x7", "--square-mm", "30",
-                     "--out", str(tmp_path / "r"), "--rim-mask", "--quiet"]) == 0
+    assert (
+        omnipolar_main(
+            [
+                "calibrate",
+                f"replay://{folder}",
+                "--board",
+                "6x7",
+                "--square-mm",
+                "30",
+                "--out",
+                str(tmp_path / "r"),
+                "--rim-mask",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     doc = json.loads((tmp_path / "r" / "report.json").read_text())
     assert doc["views"][0]["name"] == "frame 0" and doc["calibration"]["rms_px"] < 0.5
 
@@ -196,30 +251,50 @@ def test_folder_without_a_board_exits_2(tmp_path):
     for i in range(2):
         image = calib.render_rim_image(320, 240, center=(160, 120), radius=100, seed=i + 1)
         Image.fromarray(image).save(tmp_path / f"empty{i}.png")
-    run = subprocess.run([sys.executable, "-m", "omnipolar.calib.cli", "calibrate", str(tmp_path),
-                          "--board", "6x8", "--square-mm", "42", "--quiet",
-                          "--out", str(tmp_path / "out")],
-                         capture_output=True, text=True, timeout=60)
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "omnipolar",
+            "calibrate",
+            str(tmp_path),
+            "--board",
+            "6x8",
+            "--square-mm",
+            "42",
+            "--quiet",
+            "--out",
+            str(tmp_path / "out"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert run.returncode == 2, run.stderr
     assert "no view of 2 shows a board of 6x8 inner corners" in run.stderr
     assert not (tmp_path / "out").exists()
 
 
 def test_bad_arguments(tmp_path, capsys):
-    assert cli.main(["calibrate", str(tmp_path / "missing"), "--board", "6x8",
-                     "--square-mm", "42"]) == 2
+    assert (
+        omnipolar_main(
+            ["calibrate", str(tmp_path / "missing"), "--board", "6x8", "--square-mm", "42"]
+        )
+        == 2
+    )
     assert "not a folder" in capsys.readouterr().err
-    assert cli.main(["calibrate", str(tmp_path), "--board", "6x8", "--square-mm", "42"]) == 2
+    assert omnipolar_main(["calibrate", str(tmp_path), "--board", "6x8", "--square-mm", "42"]) == 2
     assert "no images" in capsys.readouterr().err
     for board, square in (("2x8", "42"), ("6by8", "42"), ("6x8", "-1")):
         with pytest.raises(SystemExit) as exit_info:
-            cli.main(["calibrate", str(tmp_path), "--board", board, "--square-mm", square])
+            omnipolar_main(["calibrate", str(tmp_path), "--board", board, "--square-mm", square])
         assert exit_info.value.code == 2
     with pytest.raises(ValueError, match="pattern_size must be"):
         _calib.detect_corners(np.zeros((64, 64), np.uint8), (6,))
     with pytest.raises(ValueError, match="mask must be"):
-        _calib.detect_corners(np.zeros((64, 64), np.uint8), (6, 8),
-                              mask=np.zeros((32, 64), np.uint8))
+        _calib.detect_corners(
+            np.zeros((64, 64), np.uint8), (6, 8), mask=np.zeros((32, 64), np.uint8)
+        )
 
 
 @needs_data

@@ -4,15 +4,14 @@ result, and the real sets of ../shared/data against RMS figures measured for Ope
 import json
 from collections import OrderedDict
 
+import cv2
 import numpy as np
 import pytest
+from shared_data import DATA
 
 import omnipolar as op
 from omnipolar import calib
 
-cv2 = pytest.importorskip("cv2")
-
-from shared_data import DATA
 NOISE_PX = 0.3  # a good corner detector's error, per axis
 # Each estimate within 5 of its standard deviations (from result.covariance) of the truth: a
 # 6e-7 chance per parameter of failing when the covariance is right.
@@ -53,19 +52,35 @@ def test_recovers_a_hyperbolic_camera_within_its_covariance():
     truth = op.HyperbolicCamera(28.1, 23.4, K, Rc=Rc, rim_radius=30.0)
     rng = np.random.default_rng(11)
     obj, img, _ = render_views(truth, 14, rng)
-    r = calib.calibrate(obj, img, model="hyperbolic", image_size=(1024, 1024), loss="squared",
-                        mirror_scale_mm=28.1)
+    r = calib.calibrate(
+        obj, img, model="hyperbolic", image_size=(1024, 1024), loss="squared", mirror_scale_mm=28.1
+    )
     assert r.rejected == [] and r.converged
     # rms_px is the RMS of the 2-D residual norm: sqrt(2) x the per-axis noise, less ~2 % for
     # the fitted parameters; ~1300 residuals give a ~2 % spread, so 10 % cannot fail by chance.
     assert r.rms_px == pytest.approx(np.sqrt(2) * NOISE_PX, rel=0.1)
     assert r.camera.a == 28.1  # the gauge, held
     w = cv2.Rodrigues(r.camera.Rc)[0].ravel()
-    truth_of = {"fx": K[0, 0], "fy": K[1, 1], "skew": K[0, 1], "cx": K[0, 2], "cy": K[1, 2],
-                "b_mm": 23.4, "tilt_x_rad": 0.01, "tilt_y_rad": 0.003}
-    est_of = {"fx": r.camera.K[0, 0], "fy": r.camera.K[1, 1], "skew": r.camera.K[0, 1],
-              "cx": r.camera.K[0, 2], "cy": r.camera.K[1, 2], "b_mm": r.camera.b,
-              "tilt_x_rad": w[0], "tilt_y_rad": w[1]}
+    truth_of = {
+        "fx": K[0, 0],
+        "fy": K[1, 1],
+        "skew": K[0, 1],
+        "cx": K[0, 2],
+        "cy": K[1, 2],
+        "b_mm": 23.4,
+        "tilt_x_rad": 0.01,
+        "tilt_y_rad": 0.003,
+    }
+    est_of = {
+        "fx": r.camera.K[0, 0],
+        "fy": r.camera.K[1, 1],
+        "skew": r.camera.K[0, 1],
+        "cx": r.camera.K[0, 2],
+        "cy": r.camera.K[1, 2],
+        "b_mm": r.camera.b,
+        "tilt_x_rad": w[0],
+        "tilt_y_rad": w[1],
+    }
     assert set(r.parameter_names) == set(truth_of)
     for name, sigma in r.sigmas.items():
         assert abs(est_of[name] - truth_of[name]) < SIGMAS * sigma, (name, sigma)
@@ -75,12 +90,19 @@ def test_recovers_a_hyperbolic_camera_within_its_covariance():
 def test_our_radtan_projection_is_opencvs():
     """Fitting with distortion, then projecting our result with cv2.omnidir.projectPoints,
     gives our own per-view residuals: the two models are the same function."""
-    obj, img, size = load_corner_text(DATA / "ocamcalib_vmr/derived_corners_VMRImagePts.txt",
-                                      (1024, 768))
+    obj, img, size = load_corner_text(
+        DATA / "ocamcalib_vmr/derived_corners_VMRImagePts.txt", (1024, 768)
+    )
     r = calib.calibrate(obj, img, model="unified", image_size=size, distortion="radtan")
     for v, (R, t) in enumerate(r.poses):
-        proj, _ = cv2.omnidir.projectPoints(obj[v].reshape(1, -1, 3), cv2.Rodrigues(R)[0], t,
-                                            r.camera.K, r.camera.xi, r.distortion.reshape(1, 4))
+        proj, _ = cv2.omnidir.projectPoints(
+            obj[v].reshape(1, -1, 3),
+            cv2.Rodrigues(R)[0],
+            t,
+            r.camera.K,
+            r.camera.xi,
+            r.distortion.reshape(1, 4),
+        )
         rms = np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - img[v]) ** 2, axis=1)))
         assert rms == pytest.approx(r.per_view_rms_px[v], rel=1e-9)
 
@@ -132,22 +154,30 @@ OPENCV_RMS_PX = {
 }
 SETS = {
     "ocamcalib_vmr": (DATA / "ocamcalib_vmr/derived_corners_VMRImagePts.txt", (1024, 768)),
-    "mei_paracatadioptric": (DATA / "mei_paracatadioptric/derived_corners_calibDataMEI.txt",
-                             (1280, 1024)),
+    "mei_paracatadioptric": (
+        DATA / "mei_paracatadioptric/derived_corners_calibDataMEI.txt",
+        (1280, 1024),
+    ),
 }
-OPENCV_KEPT = {"ocamcalib_vmr": list(range(10)),
-               "mei_paracatadioptric": [0, 1, 3, 4, 6, 7, 8, 9]}
+OPENCV_KEPT = {"ocamcalib_vmr": list(range(10)), "mei_paracatadioptric": [0, 1, 3, 4, 6, 7, 8, 9]}
 
 
 @pytest.mark.parametrize("name,distortion", list(OPENCV_RMS_PX))
 def test_real_set_rms_no_worse_than_opencv(name, distortion):
     obj, img, size = load_corner_text(*SETS[name])
-    everything = calib.calibrate(obj, img, model="unified", image_size=size,
-                                 distortion=distortion, loss="squared")
+    everything = calib.calibrate(
+        obj, img, model="unified", image_size=size, distortion=distortion, loss="squared"
+    )
     assert everything.rejected == []  # no view OpenCV keeps is rejected (nor any other)
     kept = OPENCV_KEPT[name]
-    same = calib.calibrate([obj[v] for v in kept], [img[v] for v in kept], model="unified",
-                           image_size=size, distortion=distortion, loss="squared")
+    same = calib.calibrate(
+        [obj[v] for v in kept],
+        [img[v] for v in kept],
+        model="unified",
+        image_size=size,
+        distortion=distortion,
+        loss="squared",
+    )
     assert same.rms_px <= OPENCV_RMS_PX[(name, distortion)] * 1.005
 
 
@@ -167,7 +197,7 @@ def test_real_set_hyperbolic_and_parabolic_fits():
 def test_own_corners_squared_loss_gives_opencvs_rms():
     """On corners our detector found (gsoc, 8 views, 6x9 inner corners), the squared loss
     reaches the RMS that cv2.omnidir.calibrate reaches on the same corners, in this run."""
-    from omnipolar.calib.cli import board_points, read_views
+    from omnipolar.app.calibrate_cli import board_points, read_views
 
     _, images = read_views(str(DATA / "opencv_omnidir_gsoc" / "omnidir_images"))
     corners = [calib.detect_corners(image, (6, 9)) for image in images[:8]]
@@ -175,13 +205,24 @@ def test_own_corners_squared_loss_gives_opencvs_rms():
     assert len(found) == 8
     board = board_points(6, 9, 1.0)
     height, width = images[0].shape
-    ours = calib.calibrate([board] * len(found), found, model="unified",
-                           image_size=(width, height), loss="squared")
-    flags = (cv2.omnidir.CALIB_FIX_K1 | cv2.omnidir.CALIB_FIX_K2 | cv2.omnidir.CALIB_FIX_P1
-             | cv2.omnidir.CALIB_FIX_P2)
+    ours = calib.calibrate(
+        [board] * len(found), found, model="unified", image_size=(width, height), loss="squared"
+    )
+    flags = (
+        cv2.omnidir.CALIB_FIX_K1
+        | cv2.omnidir.CALIB_FIX_K2
+        | cv2.omnidir.CALIB_FIX_P1
+        | cv2.omnidir.CALIB_FIX_P2
+    )
     rms, *_, kept = cv2.omnidir.calibrate(
-        [board.reshape(-1, 1, 3)] * len(found), [c.reshape(-1, 1, 2) for c in found],
-        (width, height), np.eye(3), np.array([[1.0]]), np.zeros((1, 4)), flags,
-        (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-8))
+        [board.reshape(-1, 1, 3)] * len(found),
+        [c.reshape(-1, 1, 2) for c in found],
+        (width, height),
+        np.eye(3),
+        np.array([[1.0]]),
+        np.zeros((1, 4)),
+        flags,
+        (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-8),
+    )
     assert len(np.ravel(kept)) == len(found) and not ours.rejected
     assert ours.rms_px <= rms * 1.001, (ours.rms_px, rms)

@@ -18,9 +18,20 @@ def random_directions(n, seed):
 def test_public_names_are_exported():
     namespace = {}
     exec("from omnipolar import *", namespace)
-    for name in ["HyperbolicCamera", "EllipticCamera", "ParabolicCamera", "UnifiedCamera",
-                 "essential_from_motion", "estimate_essential", "epipolar_conic", "epipoles",
-                 "conic_kind", "conic_distance", "epipolar_arc", "synthetic_scene"]:
+    for name in [
+        "HyperbolicCamera",
+        "EllipticCamera",
+        "ParabolicCamera",
+        "UnifiedCamera",
+        "essential_from_motion",
+        "estimate_essential",
+        "epipolar_conic",
+        "epipoles",
+        "conic_kind",
+        "conic_distance",
+        "epipolar_arc",
+        "synthetic_scene",
+    ]:
         assert name in namespace, name
 
 
@@ -61,8 +72,9 @@ def test_mirror_points_lie_on_the_paper_quadrics():
     h = CAMERAS["hyperbolic"]()
     m = h.mirror_point(np.array([[500.0, -300.0, -100.0], [0.0, 1e-9, -1.0]]))
     e = np.hypot(28.1, 23.4)
-    np.testing.assert_allclose((m[:, 2] + e) ** 2 / 28.1**2 - (m[:, :2] ** 2).sum(1) / 23.4**2,
-                               1.0, atol=1e-12)
+    np.testing.assert_allclose(
+        (m[:, 2] + e) ** 2 / 28.1**2 - (m[:, :2] ** 2).sum(1) / 23.4**2, 1.0, atol=1e-12
+    )
     assert (m[:, 2] + e > 0).all()  # the sheet around F
     p = CAMERAS["parabolic"]()
     m = p.mirror_point(np.array([[500.0, -300.0, 100.0]]))
@@ -73,20 +85,31 @@ def test_mirror_points_lie_on_the_paper_quadrics():
     np.testing.assert_allclose(el.bearing(el.project(X)), X / np.linalg.norm(X), atol=1e-12)
 
 
-@pytest.mark.parametrize("make, message", [
-    (lambda: op.EllipticCamera(a=20.0, b=30.0, K=intrinsics(500)), "b < a"),
-    (lambda: op.HyperbolicCamera(a=-1.0, b=23.4, K=intrinsics(500)), "> 0"),
-    (lambda: op.HyperbolicCamera(a=28.1, b=23.4, K=np.eye(3), Rc=np.diag([1.0, 1.0, 1.1])),
-     "rotation"),
-    (lambda: op.HyperbolicCamera(a=28.1, b=23.4, K=np.eye(3), Rc=np.diag([1.0, -1.0, 1.0])),
-     "det"),
-    (lambda: op.ParabolicCamera(b=20.0, K=intrinsics(10),
-                                Rc=np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])), "about"),
-    (lambda: op.HyperbolicCamera(a=28.1, b=23.4, K=np.eye(2)), r"shape \(3, 3\), got \(2, 2\)"),
-    (lambda: op.HyperbolicCamera(a=28.1, b=23.4, K=np.full((3, 3), np.nan)), "finite"),
-    (lambda: op.HyperbolicCamera(a=28.1, b=23.4, K=intrinsics(500), rim_radius=0.0), "rim"),
-    (lambda: op.UnifiedCamera(xi=-0.5, K=intrinsics(300)), "xi"),
-])
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda: op.EllipticCamera(a=20.0, b=30.0, K=intrinsics(500)), "b < a"),
+        (lambda: op.HyperbolicCamera(a=-1.0, b=23.4, K=intrinsics(500)), "> 0"),
+        (
+            lambda: op.HyperbolicCamera(a=28.1, b=23.4, K=np.eye(3), Rc=np.diag([1.0, 1.0, 1.1])),
+            "rotation",
+        ),
+        (
+            lambda: op.HyperbolicCamera(a=28.1, b=23.4, K=np.eye(3), Rc=np.diag([1.0, -1.0, 1.0])),
+            "det",
+        ),
+        (
+            lambda: op.ParabolicCamera(
+                b=20.0, K=intrinsics(10), Rc=np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])
+            ),
+            "about",
+        ),
+        (lambda: op.HyperbolicCamera(a=28.1, b=23.4, K=np.eye(2)), r"shape \(3, 3\), got \(2, 2\)"),
+        (lambda: op.HyperbolicCamera(a=28.1, b=23.4, K=np.full((3, 3), np.nan)), "finite"),
+        (lambda: op.HyperbolicCamera(a=28.1, b=23.4, K=intrinsics(500), rim_radius=0.0), "rim"),
+        (lambda: op.UnifiedCamera(xi=-0.5, K=intrinsics(300)), "xi"),
+    ],
+)
 def test_bad_parameters_raise_value_error_naming_expected_and_actual(make, message):
     with pytest.raises(ValueError, match=message):
         make()
@@ -104,8 +127,7 @@ def test_bad_points_raise_value_error(camera):
 
 
 def test_rim_pixels_are_a_circle_for_the_aligned_hyperbolic_camera():
-    cam = op.HyperbolicCamera(a=28.1, b=23.4, K=intrinsics(1300, c=(511.5, 511.5)),
-                              rim_radius=30.0)
+    cam = op.HyperbolicCamera(a=28.1, b=23.4, K=intrinsics(1300, c=(511.5, 511.5)), rim_radius=30.0)
     rim = cam.rim_pixels(90)
     radius = np.linalg.norm(rim - [511.5, 511.5], axis=1)
     # The rim at r = 30 mm lies at z = a sqrt(1 + r^2/b^2) - e, seen from F' at depth z + 2e.

@@ -25,15 +25,18 @@ def test_compiled_backends_are_listed():
         assert set(device) == {"uri", "backend", "model"}
 
 
-@pytest.mark.parametrize("uri, kwargs, message", [
-    ("video0", {}, "scheme://"),
-    ("nosuch://x", {}, "no backend for 'nosuch://'"),
-    ("sim://", {"colour": 1}, "unknown capture setting 'colour'"),
-    ("sim://", {"pixel_format": "YUV"}, "pixel_format must be"),
-    ("sim://", {"trigger": "hardware"}, "trigger must be"),
-    ("sim://", {"buffer_count": 1}, "buffer_count"),
-    ("replay:///tmp", {"camera": "x"}, "sim:// only"),
-])
+@pytest.mark.parametrize(
+    "uri, kwargs, message",
+    [
+        ("video0", {}, "scheme://"),
+        ("nosuch://x", {}, "no backend for 'nosuch://'"),
+        ("sim://", {"colour": 1}, "unknown capture setting 'colour'"),
+        ("sim://", {"pixel_format": "YUV"}, "pixel_format must be"),
+        ("sim://", {"trigger": "hardware"}, "trigger must be"),
+        ("sim://", {"buffer_count": 1}, "buffer_count"),
+        ("replay:///tmp", {"camera": "x"}, "sim:// only"),
+    ],
+)
 def test_bad_arguments_are_value_errors(uri, kwargs, message):
     with pytest.raises(ValueError, match=message):
         capture.open(uri, **kwargs)
@@ -101,9 +104,24 @@ def test_sim_pose_moves_the_view():
 
 def test_record_and_replay_bit_exact(tmp_path):
     out = tmp_path / "run"
-    subprocess.run([sys.executable, "-m", "omnipolar.cli", "capture", "--device", "sim://",
-                    "--count", "3", "--out", str(out), "--quiet"], check=True,
-                   capture_output=True, text=True)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "omnipolar",
+            "capture",
+            "--device",
+            "sim://",
+            "--count",
+            "3",
+            "--out",
+            str(out),
+            "--quiet",
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
     sidecars = sorted(out.glob("frame_*.json"))
     assert len(sidecars) == 3 and (out / "recording.json").exists()
     meta = [json.loads(p.read_text()) for p in sidecars]
@@ -127,8 +145,11 @@ def test_saved_frames_replay_bit_exact(tmp_path, pixel_format):
         for frame in captured:
             back = cam.next_frame(timeout_ms=1000)
             assert np.array_equal(back.array, frame.array)
-            assert (back.sequence, back.timestamp_ns, back.exposure_us) == \
-                (frame.sequence, frame.timestamp_ns, frame.exposure_us)
+            assert (back.sequence, back.timestamp_ns, back.exposure_us) == (
+                frame.sequence,
+                frame.timestamp_ns,
+                frame.exposure_us,
+            )
 
 
 def test_sim_takes_any_geometry_camera():
@@ -138,7 +159,7 @@ def test_sim_takes_any_geometry_camera():
         image = cam.next_frame(timeout_ms=2000).array
     assert image.shape == (512, 512)
     rim = para.rim_pixels(360)
-    inside = image[256 - 100:256 + 100, 256 - 100:256 + 100]
+    inside = image[256 - 100 : 256 + 100, 256 - 100 : 256 + 100]
     assert inside.std() > 5  # textured scene inside the mirror
     assert image[5, 5] < 40  # dark housing outside the rim (radius 240 px)
     assert np.isfinite(rim).all()

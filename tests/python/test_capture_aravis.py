@@ -40,6 +40,7 @@ def _skip_reason():
     if FAKE_CAMERA is None:
         return "needs arv-fake-gv-camera-0.8 (Debian aravis-tools)"
     from omnipolar import capture
+
     if "aravis" not in [scheme for scheme, _ in capture.backends()]:
         return "this build has no aravis backend"
     return None
@@ -58,12 +59,19 @@ def namespace():
 
 @pytest.mark.skipif(_skip_reason() is not None, reason=_skip_reason() or "")
 def test_frames_from_aravis_fake_camera_through_python(namespace):
-    server = subprocess.Popen(["ip", "netns", "exec", namespace, FAKE_CAMERA, "-i", "127.0.0.1"],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    server = subprocess.Popen(
+        ["ip", "netns", "exec", namespace, FAKE_CAMERA, "-i", "127.0.0.1"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         time.sleep(0.5)  # the fake camera binds its GVCP socket
-        done = subprocess.run(["ip", "netns", "exec", namespace, sys.executable, "-c", CLIENT],
-                              capture_output=True, text=True, timeout=60)
+        done = subprocess.run(
+            ["ip", "netns", "exec", namespace, sys.executable, "-c", CLIENT],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
         assert done.returncode == 0, done.stderr[-2000:]
         out = json.loads(done.stdout.strip().splitlines()[-1])
     finally:

@@ -167,8 +167,9 @@ def test_paper_mirror_conic_with_s2_0137_is_an_ellipse_in_the_image():
 def test_scene_outliers_and_noise():
     cam = CAMERAS["hyperbolic"]()
     R, t = rotation([0, 0, 1], 0.2), np.array([300.0, 0, 0])
-    scene = op.synthetic_scene(cam, cam, R, t, num_points=400, noise_px=1.0,
-                               outlier_fraction=0.25, seed=4)
+    scene = op.synthetic_scene(
+        cam, cam, R, t, num_points=400, noise_px=1.0, outlier_fraction=0.25, seed=4
+    )
     inlier = scene["inlier"]
     assert inlier.dtype == bool and 0.65 < inlier.mean() < 0.85
     noise = scene["u1"] - scene["u1_true"]
@@ -180,10 +181,20 @@ def test_scene_outliers_and_noise():
 def test_robust_estimate_among_outliers(motion):
     cam = CAMERAS["hyperbolic"]()
     R, t = motion
-    scene = op.synthetic_scene(cam, cam, R, t, num_points=200, noise_px=0.5,
-                               outlier_fraction=0.4, seed=11, image_size=(1024, 1024))
-    result = op.estimate_essential_robust(scene["u1"], scene["u2"], cam, cam, threshold_px=2.0,
-                                          seed=1)
+    scene = op.synthetic_scene(
+        cam,
+        cam,
+        R,
+        t,
+        num_points=200,
+        noise_px=0.5,
+        outlier_fraction=0.4,
+        seed=11,
+        image_size=(1024, 1024),
+    )
+    result = op.estimate_essential_robust(
+        scene["u1"], scene["u2"], cam, cam, threshold_px=2.0, seed=1
+    )
     truth = scene["inlier"]
     found = result["inliers"]
     assert found.dtype == bool and found.shape == truth.shape

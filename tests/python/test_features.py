@@ -5,12 +5,12 @@ import math
 
 import numpy as np
 import pytest
+from shared_data import DATA
 
 import omnipolar as op
 from conftest import rotation
-from shared_data import DATA
 from omnipolar import _core, capture
-from omnipolar.demo import paper_camera
+from omnipolar.cameras import paper_camera
 
 # omnipolar re-exports them; the test also runs against a bare build of _core.
 match_features = getattr(op, "match_features", _core.match_features)
@@ -37,8 +37,9 @@ def room_pair(cam):
     t = np.array([-60.0, 170.0, -25.0])
     views = []
     for pose in ((np.eye(3), np.zeros(3)), (R, t)):
-        with capture.open("sim://?scene=room&noise=0&seed=1", camera=cam, pose=pose,
-                          width=SIDE_PX, height=SIDE_PX) as sim:
+        with capture.open(
+            "sim://?scene=room&noise=0&seed=1", camera=cam, pose=pose, width=SIDE_PX, height=SIDE_PX
+        ) as sim:
             views.append(sim.next_frame(timeout_ms=5000).array.copy())
     return views[0], views[1], R, t
 
@@ -57,8 +58,13 @@ def epipolar_distances(result, cam1, cam2, R, t):
 
 def check_structure(result, mask1, mask2, cam1, cam2):
     n = len(result["u1"])
-    for key, shape in (("u1", (n, 2)), ("u2", (n, 2)), ("x1", (n, 3)), ("x2", (n, 3)),
-                       ("distance", (n,))):
+    for key, shape in (
+        ("u1", (n, 2)),
+        ("u2", (n, 2)),
+        ("x1", (n, 3)),
+        ("x2", (n, 3)),
+        ("distance", (n,)),
+    ):
         assert result[key].shape == shape and result[key].dtype == np.float64, key
     assert n <= min(result["keypoints1"], result["keypoints2"])
     assert result["time_ms"] > 0.0
@@ -72,8 +78,9 @@ def check_structure(result, mask1, mask2, cam1, cam2):
 
 
 # Measured on this pair: AKAZE 795 matches, 0.984 correct; SIFT 1856 matches, 0.969 correct.
-@pytest.mark.parametrize("detector, min_matches, min_correct",
-                         [("akaze", 400, 0.95), ("sift", 800, 0.90)])
+@pytest.mark.parametrize(
+    "detector, min_matches, min_correct", [("akaze", 400, 0.95), ("sift", 800, 0.90)]
+)
 def test_matches_agree_with_the_true_motion(cam, room_pair, detector, min_matches, min_correct):
     image1, image2, R, t = room_pair
     result = match_features(image1, image2, cam, cam, detector=detector)
@@ -91,8 +98,9 @@ def test_a_lower_ratio_keeps_fewer_and_surer_matches(cam, room_pair):
     loose = match_features(image1, image2, cam, cam, ratio=0.95)
     strict = match_features(image1, image2, cam, cam, ratio=0.6)
     assert len(strict["u1"]) < len(loose["u1"])
-    correct = [np.mean(epipolar_distances(r, cam, cam, R, t) < EPIPOLAR_TOL_PX)
-               for r in (strict, loose)]
+    correct = [
+        np.mean(epipolar_distances(r, cam, cam, R, t) < EPIPOLAR_TOL_PX) for r in (strict, loose)
+    ]
     assert correct[0] >= correct[1]
 
 
@@ -124,21 +132,24 @@ def test_annulus_mask(cam):
     assert np.count_nonzero(wide) < np.count_nonzero(mask) < np.count_nonzero(bare)
 
 
-@pytest.mark.parametrize("change, message", [
-    ({"image1": np.zeros((64, 64))}, "image1 must have dtype uint8, got float64"),
-    ({"image2": np.zeros((64, 64, 3), np.uint8)}, r"image2 must have shape \(H, W\)"),
-    ({"image1": np.zeros((0, 64), np.uint8)}, "image1 must not be empty"),
-    ({"image1": [[1, 2], [3, 4]]}, "image1 must be a numpy uint8 array"),
-    ({"detector": "orb"}, "detector must be 'akaze' or 'sift', got 'orb'"),
-    ({"ratio": 0.0}, r"ratio must be in \(0, 1\]"),
-    ({"ratio": 1.2}, r"ratio must be in \(0, 1\]"),
-    ({"ratio": float("nan")}, r"ratio must be in \(0, 1\]"),
-    ({"max_features": 0}, "max_features must be in 1..100000"),
-    ({"margin_px": float("inf")}, r"margin_px must be in \[0, 1000\]"),
-    ({"reflection_half_angle_deg": float("nan")}, "reflection_half_angle_deg must be finite"),
-    ({"reflection_half_angle_deg": 90.0}, r"reflection_half_angle_rad must be in \[0, pi/2\)"),
-    ({"downscale": 0}, "downscale must be in 1..4"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"image1": np.zeros((64, 64))}, "image1 must have dtype uint8, got float64"),
+        ({"image2": np.zeros((64, 64, 3), np.uint8)}, r"image2 must have shape \(H, W\)"),
+        ({"image1": np.zeros((0, 64), np.uint8)}, "image1 must not be empty"),
+        ({"image1": [[1, 2], [3, 4]]}, "image1 must be a numpy uint8 array"),
+        ({"detector": "orb"}, "detector must be 'akaze' or 'sift', got 'orb'"),
+        ({"ratio": 0.0}, r"ratio must be in \(0, 1\]"),
+        ({"ratio": 1.2}, r"ratio must be in \(0, 1\]"),
+        ({"ratio": float("nan")}, r"ratio must be in \(0, 1\]"),
+        ({"max_features": 0}, "max_features must be in 1..100000"),
+        ({"margin_px": float("inf")}, r"margin_px must be in \[0, 1000\]"),
+        ({"reflection_half_angle_deg": float("nan")}, "reflection_half_angle_deg must be finite"),
+        ({"reflection_half_angle_deg": 90.0}, r"reflection_half_angle_rad must be in \[0, pi/2\)"),
+        ({"downscale": 0}, "downscale must be in 1..4"),
+    ],
+)
 def test_bad_input_is_a_value_error(cam, change, message):
     args = {"image1": np.zeros((64, 64), np.uint8), "image2": np.zeros((64, 64), np.uint8)}
     args.update(change)
@@ -173,16 +184,20 @@ def kit_camera():
 
 @pytest.mark.skipif(not KIT_DIR.is_dir(), reason="shared data not present")
 def test_real_stereo_pair_gives_plentiful_matches_inside_the_annulus():
-    cv2 = pytest.importorskip("cv2")
+    import cv2
+
     left = cv2.imread(str(KIT_DIR / "left_img_0000.png"), cv2.IMREAD_GRAYSCALE)
     right = cv2.imread(str(KIT_DIR / "right_img_0000.png"), cv2.IMREAD_GRAYSCALE)
     cam = kit_camera()
     result = match_features(left, right, cam, cam, reflection_half_angle_deg=KIT_REFLECTION_DEG)
-    mask = annulus_mask(cam, left.shape[1], left.shape[0],
-                        reflection_half_angle_deg=KIT_REFLECTION_DEG)
+    mask = annulus_mask(
+        cam, left.shape[1], left.shape[0], reflection_half_angle_deg=KIT_REFLECTION_DEG
+    )
     check_structure(result, mask, mask, cam, cam)
-    print(f"KIT pair: {result['keypoints1']} / {result['keypoints2']} keypoints, "
-          f"{len(result['u1'])} matches, {result['time_ms']:.0f} ms")
+    print(
+        f"KIT pair: {result['keypoints1']} / {result['keypoints2']} keypoints, "
+        f"{len(result['u1'])} matches, {result['time_ms']:.0f} ms"
+    )
     assert len(result["u1"]) >= 80  # measured: 130 (AKAZE defaults; a wide-baseline, hard pair)
     # The dark disc is left alone: no match within its ~130 px radius of its centre.
     radius = np.linalg.norm(result["u1"] - KIT_CENTRE_PX, axis=1)

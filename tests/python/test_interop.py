@@ -3,15 +3,14 @@ exact mirror <-> unified conversion checked by projecting the same scene through
 
 import math
 
+import cv2
 import numpy as np
 import pytest
+from shared_data import DATA
 
 import omnipolar as op
 from omnipolar import calib
 
-cv2 = pytest.importorskip("cv2")
-
-from shared_data import DATA
 # Closed forms of a few operations: they agree to rounding (~1e-13); 1e-9 relative is the bound.
 RELATIVE_PIXEL_TOLERANCE = 1e-9
 
@@ -78,7 +77,8 @@ def test_kalibr_round_trip_and_hand_written_file(tmp_path):
     hand.write_text(
         "cam0:\n  camera_model: omni\n  intrinsics: [1.1, 410.5, 409.0, 640.2, 480.1]\n"
         "  distortion_model: radtan\n  distortion_coeffs: [0.01, 0.002, 0.0001, -0.0002]\n"
-        "  resolution: [1280, 960]\n  rostopic: /cam0/image_raw\n")
+        "  resolution: [1280, 960]\n  rostopic: /cam0/image_raw\n"
+    )
     got = calib.read_kalibr_camchain(hand)
     assert got.camera.xi == 1.1
     np.testing.assert_array_equal(got.camera.K, [[410.5, 0, 640.2], [0, 409.0, 480.1], [0, 0, 1]])
@@ -87,8 +87,9 @@ def test_kalibr_round_trip_and_hand_written_file(tmp_path):
 
 def test_kalibr_refuses_skew_and_other_models(tmp_path):
     with pytest.raises(ValueError, match="skew"):
-        calib.write_kalibr_camchain(tmp_path / "x.yaml", op.UnifiedCamera(0.8, K_TEST), None,
-                                    (1024, 1024))
+        calib.write_kalibr_camchain(
+            tmp_path / "x.yaml", op.UnifiedCamera(0.8, K_TEST), None, (1024, 1024)
+        )
     bad = tmp_path / "pinhole.yaml"
     bad.write_text("cam0:\n  camera_model: pinhole\n  intrinsics: [1, 1, 1, 1]\n")
     with pytest.raises(ValueError, match="omni"):
@@ -104,8 +105,9 @@ def sphere_points(n=20000, seed=5):
 MIRRORS = {
     "hyperbolic": lambda: op.HyperbolicCamera(28.1, 23.4, K_TEST),
     "elliptic": lambda: op.EllipticCamera(30.0, 20.0, K_TEST),
-    "parabolic": lambda: op.ParabolicCamera(20.0, np.diag([12.0, 12.1, 1.0]) + np.array(
-        [[0, 0.01, 512.0], [0, 0, 510.0], [0, 0, 0]])),
+    "parabolic": lambda: op.ParabolicCamera(
+        20.0, np.diag([12.0, 12.1, 1.0]) + np.array([[0, 0.01, 512.0], [0, 0, 510.0], [0, 0, 0]])
+    ),
 }
 
 
@@ -138,8 +140,9 @@ def test_conversion_projects_the_same_pixels(model):
 
 def test_conversion_refuses_with_the_reason():
     with pytest.raises(ValueError, match="aligned"):
-        calib.unified_from_mirror(op.HyperbolicCamera(28.1, 23.4, K_TEST, Rc=cv2.Rodrigues(
-            np.array([0.01, 0.0, 0.0]))[0]))
+        calib.unified_from_mirror(
+            op.HyperbolicCamera(28.1, 23.4, K_TEST, Rc=cv2.Rodrigues(np.array([0.01, 0.0, 0.0]))[0])
+        )
     with pytest.raises(ValueError, match="xi = 1"):
         calib.mirror_from_unified(op.UnifiedCamera(0.9, K_TEST), "parabolic", 20.0)
     with pytest.raises(ValueError, match="0 < xi < 1"):

@@ -1,19 +1,21 @@
-"""omnipolar.lab: the sim camera renders each shot from the pose the emulated rig reports."""
+"""omnipolar.app.lab: the sim camera renders each shot from the pose the emulated rig reports."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from omnipolar.lab import open_lab
+from omnipolar.app.lab import open_lab
 
 
 def test_each_shot_is_rendered_at_the_pose_the_rig_reports():
     with open_lab() as lab:
         lab.home()
         shots = []
-        for target in ({"rail_mm": 100.0, "turntable_deg": 10.0},
-                       {"rail_mm": 250.0, "turntable_deg": 25.0}):
+        for target in (
+            {"rail_mm": 100.0, "turntable_deg": 10.0},
+            {"rail_mm": 250.0, "turntable_deg": 25.0},
+        ):
             assert lab.move(**target) == pytest.approx(target, abs=1e-3)
             shots.append(lab.capture())
             R_bc, F = lab.model.camera_pose(shots[-1].position)

@@ -17,13 +17,27 @@ def test_find_package_from_an_outside_project(tmp_path):
     if not (BUILD / "cmake_install.cmake").exists():
         pytest.skip(f"no build folder at {BUILD}: run scripts/setup.sh first")
     prefix = tmp_path / "prefix"
-    subprocess.run(["cmake", "--install", str(BUILD), "--component", "dev", "--prefix",
-                    str(prefix)], check=True, capture_output=True)
+    subprocess.run(
+        ["cmake", "--install", str(BUILD), "--component", "dev", "--prefix", str(prefix)],
+        check=True,
+        capture_output=True,
+    )
     assert (prefix / "lib" / "cmake" / "omnipolar" / "omnipolarConfig.cmake").exists()
     build = tmp_path / "consumer"
-    subprocess.run(["cmake", "-S", str(REPO / "tests" / "cmake_consumer"), "-B", str(build),
-                    "-G", "Ninja", f"-DCMAKE_PREFIX_PATH={prefix}"], check=True,
-                   capture_output=True)
+    subprocess.run(
+        [
+            "cmake",
+            "-S",
+            str(REPO / "tests" / "cmake_consumer"),
+            "-B",
+            str(build),
+            "-G",
+            "Ninja",
+            f"-DCMAKE_PREFIX_PATH={prefix}",
+        ],
+        check=True,
+        capture_output=True,
+    )
     subprocess.run(["cmake", "--build", str(build)], check=True, capture_output=True)
     out = subprocess.run([str(build / "consumer")], check=True, capture_output=True, text=True)
     u, v = map(float, out.stdout.split())
@@ -32,8 +46,12 @@ def test_find_package_from_an_outside_project(tmp_path):
 
 
 def test_demo_writes_figure_and_numbers(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "omnipolar.cli", "demo", "--out", str(tmp_path),
-                          "--seed", "3"], check=True, capture_output=True, text=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "omnipolar", "demo", "--out", str(tmp_path), "--seed", "3"],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
     assert "rotation error" in out.stdout
     png = (tmp_path / "fig8.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20000
@@ -49,6 +67,10 @@ def test_demo_writes_figure_and_numbers(tmp_path):
 
 
 def test_help_lists_the_commands():
-    out = subprocess.run([sys.executable, "-m", "omnipolar.cli", "--help"], check=True,
-                         capture_output=True, text=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "omnipolar", "--help"],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
     assert "demo" in out.stdout

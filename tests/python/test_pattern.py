@@ -45,8 +45,9 @@ def test_misplaced_pattern_moves_and_draws():
     assert drawn[v, u, 0] > 100 and drawn[v, u, 2] < 60  # red rim (RGB)
     with pytest.raises(ValueError, match="offset_mm"):
         calib.render_pattern(cam, offset_mm=[1, 2])
-    para = op.ParabolicCamera(b=20.0, K=np.array([[300.0, 0, 512], [0, 300, 512], [0, 0, 1]]),
-                              rim_radius=40.0)
+    para = op.ParabolicCamera(
+        b=20.0, K=np.array([[300.0, 0, 512], [0, 300, 512], [0, 0, 1]]), rim_radius=40.0
+    )
     with pytest.raises(ValueError, match="hyperbolic or elliptic"):
         calib.render_pattern(para, offset_mm=[0, 0, 0.1])
 
@@ -67,23 +68,23 @@ def test_align_recovers_a_known_misplacement_from_a_rendered_frame():
     tilt = np.radians(TRUE_TILT_DEG)
     # The frame: the misplaced camera's rim, rendered as an image (its exact ellipse is the
     # one through the misplaced rim pixels), fitted as a live frame would be.
-    rim_px = calib.render_pattern(cam, offset_mm=TRUE_OFFSET_MM, tilt_rad=tilt,
-                                  samples=720).rim[0]
-    cv2 = pytest.importorskip("cv2")
+    rim_px = calib.render_pattern(cam, offset_mm=TRUE_OFFSET_MM, tilt_rad=tilt, samples=720).rim[0]
+    import cv2
+
     (u, v), (w, h), angle = cv2.fitEllipse(rim_px.astype(np.float32))
     a, b = max(w, h) / 2, min(w, h) / 2
     angle = np.radians(angle if w >= h else angle + 90)
     angle = (angle + np.pi / 2) % np.pi - np.pi / 2
-    frame = calib.render_rim_image(1024, 1024, (u, v), a, semi_minor=b, angle_rad=angle,
-                                   seed=3)
+    frame = calib.render_rim_image(1024, 1024, (u, v), a, semi_minor=b, angle_rad=angle, seed=3)
     rim = calib.fit_rim(frame, ellipse=True)
     # Targets at known directions, detected with 0.2 px noise.
     dirs = targets()
     px = calib.project_misplaced(cam, dirs, TRUE_OFFSET_MM, tilt)
     keep = np.all(np.isfinite(px), axis=1)
     px = px[keep] + rng.normal(0, 0.2, (keep.sum(), 2))
-    result = calib.align(cam, rim, feature_pixels=px, feature_directions=dirs[keep],
-                         feature_sigma_px=0.2)
+    result = calib.align(
+        cam, rim, feature_pixels=px, feature_directions=dirs[keep], feature_sigma_px=0.2
+    )
     assert result.usable, result.message
     # 0.05 mm and 0.03 deg: well below what an assembler can set by hand, and 4-10 sigma of
     # the covariance here.
@@ -96,10 +97,12 @@ def test_align_recovers_a_known_misplacement_from_a_rendered_frame():
 
 def test_rim_alone_reports_what_it_cannot_tell():
     cam = paper_camera()
-    rim_px = calib.render_pattern(cam, offset_mm=TRUE_OFFSET_MM,
-                                  tilt_rad=np.radians(TRUE_TILT_DEG), samples=720).rim[0]
-    frame = calib.render_rim_image(1024, 1024, rim_px.mean(0),
-                                   float(np.hypot(*(rim_px - rim_px.mean(0)).T).mean()), seed=5)
+    rim_px = calib.render_pattern(
+        cam, offset_mm=TRUE_OFFSET_MM, tilt_rad=np.radians(TRUE_TILT_DEG), samples=720
+    ).rim[0]
+    frame = calib.render_rim_image(
+        1024, 1024, rim_px.mean(0), float(np.hypot(*(rim_px - rim_px.mean(0)).T).mean()), seed=5
+    )
     result = calib.align(cam, frame)  # an image: fitted here
     # Axial offset from the rim's size: good to ~0.01 mm; lateral vs tilt: undetermined.
     assert result.offset_mm[2] == pytest.approx(TRUE_OFFSET_MM[2], abs=0.02)

@@ -10,8 +10,9 @@ import pytest
 
 import omnipolar as op
 from omnipolar import pipeline
-from omnipolar.demo import angle_deg, paper_camera, rotation_error_deg
-from omnipolar.lab import open_lab
+from omnipolar.app.lab import open_lab
+from omnipolar.cameras import paper_camera
+from omnipolar.metrics import angle_deg, rotation_error_deg
 
 
 @pytest.fixture(scope="module")
@@ -55,11 +56,19 @@ def test_a_rendered_pair_gives_the_rigs_motion(bench_pair):
 def test_manual_correspondences_go_through_the_same_estimator():
     cam = paper_camera()
     angle = np.radians(12.0)
-    R = np.array([[np.cos(angle), np.sin(angle), 0], [-np.sin(angle), np.cos(angle), 0],
-                  [0, 0, 1]])
+    R = np.array([[np.cos(angle), np.sin(angle), 0], [-np.sin(angle), np.cos(angle), 0], [0, 0, 1]])
     t = np.array([200.0, 50.0, 10.0])
-    scene = op.synthetic_scene(cam, cam, R, t, num_points=40, noise_px=0.3,
-                               outlier_fraction=0.2, seed=3, image_size=(1024, 1024))
+    scene = op.synthetic_scene(
+        cam,
+        cam,
+        R,
+        t,
+        num_points=40,
+        noise_px=0.3,
+        outlier_fraction=0.2,
+        seed=3,
+        image_size=(1024, 1024),
+    )
     result = pipeline.estimate_pair(None, None, cam, cam, matches=(scene["u1"], scene["u2"]))
     assert result.manual and result.timings_ms["features"] == 0.0
     assert rotation_error_deg(result.R, R) < 0.5
@@ -68,13 +77,16 @@ def test_manual_correspondences_go_through_the_same_estimator():
     assert not np.any(result.inliers & ~scene["inlier"])
 
 
-@pytest.mark.parametrize("matches, message", [
-    ((np.zeros((5, 2)), np.zeros((5, 2))), "at least 8"),
-    ((np.zeros((10, 2)), np.zeros((9, 2))), "as many rows"),
-    ((np.zeros((10, 3)), np.zeros((10, 3))), r"\(N, 2\)"),
-    ((np.full((10, 2), np.nan), np.zeros((10, 2))), "non-finite"),
-    ("not a pair", "pair"),
-])
+@pytest.mark.parametrize(
+    "matches, message",
+    [
+        ((np.zeros((5, 2)), np.zeros((5, 2))), "at least 8"),
+        ((np.zeros((10, 2)), np.zeros((9, 2))), "as many rows"),
+        ((np.zeros((10, 3)), np.zeros((10, 3))), r"\(N, 2\)"),
+        ((np.full((10, 2), np.nan), np.zeros((10, 2))), "non-finite"),
+        ("not a pair", "pair"),
+    ],
+)
 def test_bad_manual_matches_are_clear_errors(matches, message):
     cam = paper_camera()
     with pytest.raises(ValueError, match=message):
@@ -90,9 +102,9 @@ def test_two_identical_frames_are_a_pair_error(bench_pair):
 def test_a_pure_rotation_is_a_pair_error_naming_the_baseline():
     cam = paper_camera()
     angle = np.radians(20.0)
-    R = np.array([[np.cos(angle), np.sin(angle), 0], [-np.sin(angle), np.cos(angle), 0],
-                  [0, 0, 1]])
-    scene = op.synthetic_scene(cam, cam, R, np.zeros(3), num_points=60, noise_px=0.3, seed=5,
-                               image_size=(1024, 1024))
+    R = np.array([[np.cos(angle), np.sin(angle), 0], [-np.sin(angle), np.cos(angle), 0], [0, 0, 1]])
+    scene = op.synthetic_scene(
+        cam, cam, R, np.zeros(3), num_points=60, noise_px=0.3, seed=5, image_size=(1024, 1024)
+    )
     with pytest.raises(pipeline.PairError, match="no baseline"):
         pipeline.estimate_pair(None, None, cam, cam, matches=(scene["u1"], scene["u2"]))

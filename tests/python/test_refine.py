@@ -61,11 +61,28 @@ def test_after_robust_e_the_error_is_within_the_predicted_sigma(motion):
     R_true, t_true = unit_motion(motion)
     rot, rot_pred, trans, trans_pred, sigmas, recall, precision = ([] for _ in range(7))
     for seed in range(30):
-        s = op.synthetic_scene(cam, cam, R, t, num_points=150, noise_px=0.5,
-                               outlier_fraction=0.3, seed=seed, image_size=(1024, 1024))
+        s = op.synthetic_scene(
+            cam,
+            cam,
+            R,
+            t,
+            num_points=150,
+            noise_px=0.5,
+            outlier_fraction=0.3,
+            seed=seed,
+            image_size=(1024, 1024),
+        )
         e = op.estimate_essential_robust(s["u1"], s["u2"], cam, cam, threshold_px=2.0, seed=seed)
-        r = refine_motion(e["R"], e["t"], s["u1"], s["u2"], cam, cam, inlier_threshold_sigma=3.0,
-                          inliers=e["inliers"])
+        r = refine_motion(
+            e["R"],
+            e["t"],
+            s["u1"],
+            s["u2"],
+            cam,
+            cam,
+            inlier_threshold_sigma=3.0,
+            inliers=e["inliers"],
+        )
         assert r["converged"] and r["selection_rounds"] >= 1
         assert r["inliers"].dtype == bool and r["inliers"].shape == (150,)
         assert r["num_inliers"] == r["inliers"].sum()
@@ -77,6 +94,7 @@ def test_after_robust_e_the_error_is_within_the_predicted_sigma(motion):
         truth = s["inlier"]
         recall.append((r["inliers"] & truth).sum() / truth.sum())
         precision.append((r["inliers"] & truth).sum() / r["inliers"].sum())
+
     # 30 scenes: the RMS of a 2-3 dof error has <= 13 % relative sd; 40 % is 3 sd.
     def rms_ratio(errors, predicted):
         return np.sqrt(np.mean(np.square(errors)) / np.mean(np.square(predicted)))
@@ -113,8 +131,9 @@ def test_sampson_error_px_is_the_refined_residual(motion):
 def test_inliers_restrict_the_fit_without_selection(motion):
     cam = CAMERAS["parabolic"]()
     R, t = motion
-    s = op.synthetic_scene(cam, cam, R, t, num_points=60, noise_px=0.5, outlier_fraction=0.2,
-                           seed=8)
+    s = op.synthetic_scene(
+        cam, cam, R, t, num_points=60, noise_px=0.5, outlier_fraction=0.2, seed=8
+    )
     R0, t0 = unit_motion(motion)
     a = refine_motion(R0, t0, s["u1"], s["u2"], cam, cam, inliers=s["inlier"])
     b = refine_motion(R0, t0, s["u1"][s["inlier"]], s["u2"][s["inlier"]], cam, cam)
@@ -151,35 +170,59 @@ def scene(motion):
     return cam, op.synthetic_scene(cam, cam, R, t, num_points=20, seed=1), unit_motion(motion)
 
 
-@pytest.mark.parametrize("change, says", [
-    (lambda a: a.update(u2=a["u2"][:19]), "same number of rows, got 20 and 19"),
-    (lambda a: a.update(u1=a["u1"][:4], u2=a["u2"][:4]), ">= 5 pairs"),
-    (lambda a: a.update(u1=np.hstack([a["u1"], a["u1"][:, :1]])), "u1"),
-    (lambda a: a["u1"].__setitem__((3, 1), np.nan), "u1 must be finite"),
-    (lambda a: a["u2"].__setitem__(7, [-4000.0, 10.0]), "u2[7]"),
-    (lambda a: a.update(t=300 * a["t"]), "t must be a unit vector"),
-    (lambda a: a.update(t=np.array([np.nan, 0, 1])), "t must be finite"),
-    (lambda a: a.update(R=2 * a["R"]), "R"),
-    (lambda a: a.update(R=np.eye(2)), "R"),
-    (lambda a: a.update(loss="l1"), "loss must be 'none', 'huber' or 'cauchy', got 'l1'"),
-    (lambda a: a.update(loss="huber", loss_scale_px=0.0), "loss_scale_px"),
-    (lambda a: a.update(sigma_px=-1.0), "sigma_px"),
-    (lambda a: a.update(max_iterations=0), "max_iterations"),
-    (lambda a: a.update(inlier_threshold_sigma=-3.0), "inlier_threshold_sigma"),
-    (lambda a: a.update(inliers=np.ones(19, bool)), "one flag per pair (20), got 19"),
-    (lambda a: a.update(inliers=np.ones(20)),
-     "inliers must be a 1-D bool array, got dtype float64"),
-    (lambda a: a.update(inliers=np.arange(20) < 4), ">= 5 pairs"),
-])
+@pytest.mark.parametrize(
+    "change, says",
+    [
+        (lambda a: a.update(u2=a["u2"][:19]), "same number of rows, got 20 and 19"),
+        (lambda a: a.update(u1=a["u1"][:4], u2=a["u2"][:4]), ">= 5 pairs"),
+        (lambda a: a.update(u1=np.hstack([a["u1"], a["u1"][:, :1]])), "u1"),
+        (lambda a: a["u1"].__setitem__((3, 1), np.nan), "u1 must be finite"),
+        (lambda a: a["u2"].__setitem__(7, [-4000.0, 10.0]), "u2[7]"),
+        (lambda a: a.update(t=300 * a["t"]), "t must be a unit vector"),
+        (lambda a: a.update(t=np.array([np.nan, 0, 1])), "t must be finite"),
+        (lambda a: a.update(R=2 * a["R"]), "R"),
+        (lambda a: a.update(R=np.eye(2)), "R"),
+        (lambda a: a.update(loss="l1"), "loss must be 'none', 'huber' or 'cauchy', got 'l1'"),
+        (lambda a: a.update(loss="huber", loss_scale_px=0.0), "loss_scale_px"),
+        (lambda a: a.update(sigma_px=-1.0), "sigma_px"),
+        (lambda a: a.update(max_iterations=0), "max_iterations"),
+        (lambda a: a.update(inlier_threshold_sigma=-3.0), "inlier_threshold_sigma"),
+        (lambda a: a.update(inliers=np.ones(19, bool)), "one flag per pair (20), got 19"),
+        (
+            lambda a: a.update(inliers=np.ones(20)),
+            "inliers must be a 1-D bool array, got dtype float64",
+        ),
+        (lambda a: a.update(inliers=np.arange(20) < 4), ">= 5 pairs"),
+    ],
+)
 def test_bad_input_is_a_value_error(scene, change, says):
     cam, s, (R, t) = scene
-    args = dict(R=R, t=t, u1=s["u1"].copy(), u2=s["u2"].copy(), loss="none", loss_scale_px=1.0,
-                sigma_px=None, max_iterations=50, inlier_threshold_sigma=None, inliers=None)
+    args = dict(
+        R=R,
+        t=t,
+        u1=s["u1"].copy(),
+        u2=s["u2"].copy(),
+        loss="none",
+        loss_scale_px=1.0,
+        sigma_px=None,
+        max_iterations=50,
+        inlier_threshold_sigma=None,
+        inliers=None,
+    )
     change(args)
     with pytest.raises(ValueError) as error:
-        refine_motion(args["R"], args["t"], args["u1"], args["u2"], cam, cam, loss=args["loss"],
-                      loss_scale_px=args["loss_scale_px"], sigma_px=args["sigma_px"],
-                      max_iterations=args["max_iterations"],
-                      inlier_threshold_sigma=args["inlier_threshold_sigma"],
-                      inliers=args["inliers"])
+        refine_motion(
+            args["R"],
+            args["t"],
+            args["u1"],
+            args["u2"],
+            cam,
+            cam,
+            loss=args["loss"],
+            loss_scale_px=args["loss_scale_px"],
+            sigma_px=args["sigma_px"],
+            max_iterations=args["max_iterations"],
+            inlier_threshold_sigma=args["inlier_threshold_sigma"],
+            inliers=args["inliers"],
+        )
     assert says in str(error.value)

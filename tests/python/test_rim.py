@@ -13,14 +13,12 @@ a set are checked for consistency (same camera, same rim).
 
 from __future__ import annotations
 
-
+import cv2
 import numpy as np
 import pytest
+from shared_data import DATA
 
 from omnipolar import calib
-
-from shared_data import DATA
-cv2 = pytest.importorskip("cv2")
 
 
 def circle_fit(points):
@@ -43,22 +41,62 @@ def circle_fit(points):
 # (u, v) of the half-way crossing, read by hand from printed profiles (see module docstring).
 HAND = {
     # img_para_001.pgm: full, sharp rim; the edge has a 2-3 px grey step (the mirror's bevel).
-    "mei": ("mei_paracatadioptric/img_para_001.pgm",
-            [(994.84, 521), (290.0, 521), (641, 169.2), (641, 874.9), (366.6, 300),
-             (916.5, 300), (310.7, 400), (973.7, 400), (308.6, 640), (973.8, 640),
-             (365.35, 742), (916.6, 742), (450, 225.5), (450, 817.7), (830, 222.9),
-             (830, 818.95)]),
+    "mei": (
+        "mei_paracatadioptric/img_para_001.pgm",
+        [
+            (994.84, 521),
+            (290.0, 521),
+            (641, 169.2),
+            (641, 874.9),
+            (366.6, 300),
+            (916.5, 300),
+            (310.7, 400),
+            (973.7, 400),
+            (308.6, 640),
+            (973.8, 640),
+            (365.35, 742),
+            (916.6, 742),
+            (450, 225.5),
+            (450, 817.7),
+            (830, 222.9),
+            (830, 818.95),
+        ],
+    ),
     # VMRImage0.jpg: rim cut by the top and bottom borders; sharp, JPEG ringing. Row 84 on the
     # left was too ambiguous to read and is left out.
-    "vmr": ("ocamcalib_vmr/VMRImage0.jpg",
-            [(855.35, 84), (89.65, 234), (943.8, 234), (64.4, 384), (969.4, 384),
-             (90.25, 534), (943.5, 534), (177.7, 684), (855.2, 684)]),
+    "vmr": (
+        "ocamcalib_vmr/VMRImage0.jpg",
+        [
+            (855.35, 84),
+            (89.65, 234),
+            (943.8, 234),
+            (64.4, 384),
+            (969.4, 384),
+            (90.25, 534),
+            (943.5, 534),
+            (177.7, 684),
+            (855.2, 684),
+        ],
+    ),
     # 5.jpg: low contrast (8-30 grey levels where the scene behind is dark), polarity changing
     # round the rim; only rows with a readable step are used.
-    "gsoc": ("opencv_omnidir_gsoc/omnidir_images/5.jpg",
-             [(1065.8, 136), (157.2, 200), (1103.7, 200), (108.2, 350), (1153.3, 350),
-              (100.95, 436), (1161.05, 436), (104.9, 500), (1157.4, 500), (122.9, 586),
-              (1137.6, 586), (146.0, 650)]),
+    "gsoc": (
+        "opencv_omnidir_gsoc/omnidir_images/5.jpg",
+        [
+            (1065.8, 136),
+            (157.2, 200),
+            (1103.7, 200),
+            (108.2, 350),
+            (1153.3, 350),
+            (100.95, 436),
+            (1161.05, 436),
+            (104.9, 500),
+            (1157.4, 500),
+            (122.9, 586),
+            (1137.6, 586),
+            (146.0, 650),
+        ],
+    ),
 }
 # The margin beyond 3 sigma of the hand fit: the detector takes the steepest point, my reading
 # the half-way point; on the mei bevel and the gsoc low-contrast edge they differ by up to
@@ -127,14 +165,18 @@ def test_soft_vignetted_rim_is_refused_not_guessed(side):
         calib.fit_rim(image)
 
 
-@pytest.mark.xfail(strict=True, reason="soft vignetted rim (kit): not solved; the looser "
-                   "settings find circles 30-50 px apart in the two images")
+@pytest.mark.xfail(
+    strict=True,
+    reason="soft vignetted rim (kit): not solved; the looser "
+    "settings find circles 30-50 px apart in the two images",
+)
 def test_soft_vignetted_rim_with_loose_settings():
     # Truth read by hand from a gamma-stretched view of left_img_0000.png: the mirror's edge
     # against the housing at u ~ 10 and ~ 1386 on row 700, v ~ 16 on column 700; good to ~5 px.
     image = grey(KIT / "left_img_0000.png")
-    rim = calib.fit_rim(image, smoothing_px=3.0, band_px=30, min_snr=2.0, inlier_px=3.0,
-                        min_inlier_fraction=0.08)
+    rim = calib.fit_rim(
+        image, smoothing_px=3.0, band_px=30, min_snr=2.0, inlier_px=3.0, min_inlier_fraction=0.08
+    )
     assert np.all(np.abs(rim.center - (698.0, 704.0)) < 10.0)
 
 
@@ -147,8 +189,7 @@ SYNTHETIC_TOLERANCE_PX = 0.05
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_synthetic_full_rim(seed):
     truth = np.array([509.3, 517.8])
-    image = calib.render_rim_image(1024, 1024, truth, 401.7, blur_px=1.8, noise_grey=4.0,
-                                   seed=seed)
+    image = calib.render_rim_image(1024, 1024, truth, 401.7, blur_px=1.8, noise_grey=4.0, seed=seed)
     rim = calib.fit_rim(image)
     assert np.hypot(*(rim.center - truth)) < SYNTHETIC_TOLERANCE_PX
     assert abs(rim.radius - 401.7) < 0.1
@@ -167,8 +208,9 @@ def test_synthetic_partial_rim_and_rgb_input():
 
 def test_synthetic_tilted_rim_gives_an_ellipse():
     truth = np.array([505.0, 520.0])
-    image = calib.render_rim_image(1024, 1024, truth, 408.0, semi_minor=396.0, angle_rad=-0.4,
-                                   seed=6)
+    image = calib.render_rim_image(
+        1024, 1024, truth, 408.0, semi_minor=396.0, angle_rad=-0.4, seed=6
+    )
     rim = calib.fit_rim(image, ellipse=True)
     e = rim.ellipse
     assert e is not None

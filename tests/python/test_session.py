@@ -10,16 +10,31 @@ import sys
 import numpy as np
 import pytest
 
-from omnipolar.demo import angle_deg, rotation_error_deg
+from omnipolar.metrics import angle_deg, rotation_error_deg
 
-REPORT_KEYS = {"E", "R", "t", "rig_R", "rig_t", "rotation_error_deg", "translation_error_deg",
-               "inliers", "matches", "median_residual_px", "frames"}
+REPORT_KEYS = {
+    "E",
+    "R",
+    "t",
+    "rig_R",
+    "rig_t",
+    "rotation_error_deg",
+    "translation_error_deg",
+    "inliers",
+    "matches",
+    "median_residual_px",
+    "frames",
+}
 
 
 def test_the_session_writes_a_report_consistent_with_the_rig(tmp_path):
     out = tmp_path / "session"
-    run = subprocess.run([sys.executable, "-m", "omnipolar.cli", "session", "--out", str(out)],
-                         capture_output=True, text=True, timeout=240)
+    run = subprocess.run(
+        [sys.executable, "-m", "omnipolar", "session", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
     assert run.returncode == 0, run.stderr
     assert "rotation error" in run.stdout
     report = json.loads((out / "report.json").read_text())
@@ -28,7 +43,8 @@ def test_the_session_writes_a_report_consistent_with_the_rig(tmp_path):
     R, rig_R = np.array(report["R"]), np.array(report["rig_R"])
     assert report["rotation_error_deg"] == pytest.approx(rotation_error_deg(R, rig_R), abs=1e-9)
     assert report["translation_error_deg"] == pytest.approx(
-        angle_deg(np.array(report["t"]), np.array(report["rig_t"])), abs=1e-9)
+        angle_deg(np.array(report["t"]), np.array(report["rig_t"])), abs=1e-9
+    )
     # Default move: 150 mm of rail and 15 deg of turntable; hundreds of sub-pixel matches.
     assert report["rotation_error_deg"] < 0.3
     assert report["translation_error_deg"] < 1.0
@@ -42,8 +58,20 @@ def test_the_session_writes_a_report_consistent_with_the_rig(tmp_path):
 
 
 def test_a_bad_move_is_a_usage_error(tmp_path):
-    run = subprocess.run([sys.executable, "-m", "omnipolar.cli", "session", "--move",
-                          "rail_mm=abc", "--out", str(tmp_path)],
-                         capture_output=True, text=True, timeout=60)
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "omnipolar",
+            "session",
+            "--move",
+            "rail_mm=abc",
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert run.returncode == 2
     assert "rail_mm=150" in run.stderr

@@ -17,9 +17,19 @@ from omnipolar.rig import GrblRig, PelcoDHead
 from omnipolar.rig.emulators import GrblEmulator, PelcoDEmulator
 
 # ~1000 mm/s and 600 deg/s, accelerations reached in ~50 ms, homing in tens of ms.
-FAST_GRBL_SETTINGS = {24: 30000.0, 25: 60000.0, 26: 0, 110: 60000.0, 111: 60000.0,
-                      112: 60000.0, 113: 36000.0, 120: 20000.0, 121: 20000.0, 122: 20000.0,
-                      123: 20000.0}
+FAST_GRBL_SETTINGS = {
+    24: 30000.0,
+    25: 60000.0,
+    26: 0,
+    110: 60000.0,
+    111: 60000.0,
+    112: 60000.0,
+    113: 36000.0,
+    120: 20000.0,
+    121: 20000.0,
+    122: 20000.0,
+    123: 20000.0,
+}
 REPLY_TIMEOUT_S = 0.3  # the drivers' reply bound in tests: faults are detected this fast
 POLL_S = 0.02
 TEST_WATCHDOG_S = 30.0  # a hung test is a failure, not a stuck CI job
@@ -60,8 +70,13 @@ def grbl_emulator() -> Iterator[GrblEmulator]:
 
 
 def _make_rig(port: str, **options) -> GrblRig:
-    options = {"timeout_s": REPLY_TIMEOUT_S, "status_interval_s": POLL_S,
-               "connect_timeout_s": 1.0, "homing_timeout_s": 5.0, **options}
+    options = {
+        "timeout_s": REPLY_TIMEOUT_S,
+        "status_interval_s": POLL_S,
+        "connect_timeout_s": 1.0,
+        "homing_timeout_s": 5.0,
+        **options,
+    }
     return GrblRig(port, axes={"x": "rail_mm", "a": "turntable_deg"}, **options)
 
 
@@ -106,16 +121,22 @@ def idle_rig(grbl_emulator: GrblEmulator) -> Iterator[GrblRig]:
 
 @pytest.fixture
 def pelco_emulator() -> Iterator[PelcoDEmulator]:
-    emulator = PelcoDEmulator(max_speed_deg_s=360.0, accel_deg_s2=3600.0, calibration_s=0.05,
-                              start_pan_deg=10.0)
+    emulator = PelcoDEmulator(
+        max_speed_deg_s=360.0, accel_deg_s2=3600.0, calibration_s=0.05, start_pan_deg=10.0
+    )
     emulator.start()
     yield emulator
     emulator.close()
 
 
 def _make_head(port: str, **options) -> PelcoDHead:
-    options = {"timeout_s": REPLY_TIMEOUT_S, "status_interval_s": POLL_S,
-               "max_speed_deg_s": 360.0, "homing_timeout_s": 3.0, **options}
+    options = {
+        "timeout_s": REPLY_TIMEOUT_S,
+        "status_interval_s": POLL_S,
+        "max_speed_deg_s": 360.0,
+        "homing_timeout_s": 3.0,
+        **options,
+    }
     return PelcoDHead(port, 1, **options)
 
 

@@ -25,8 +25,15 @@ def _help(capsys, argv: list[str]) -> str:
 
 def test_help_explains_units_and_gives_examples(capsys):
     text = _help(capsys, ["--help"])
-    for expected in ("mm", "degrees", "examples:", "omnipolar rig emulate grbl", "home",
-                     "--rail-mm 250 --turntable-deg 30", "OMNIPOLAR_RIG_PORT"):
+    for expected in (
+        "mm",
+        "degrees",
+        "examples:",
+        "omnipolar rig emulate grbl",
+        "home",
+        "--rail-mm 250 --turntable-deg 30",
+        "OMNIPOLAR_RIG_PORT",
+    ):
         assert expected in text
 
 
@@ -86,7 +93,11 @@ def test_usage_errors(capsys, monkeypatch):
 def test_emulate_prints_its_port_and_stops_on_ctrl_c(capsys):
     process = subprocess.Popen(
         [sys.executable, "-m", "omnipolar.rig.cli", "emulate", "grbl", "--fast"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ))
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=dict(os.environ),
+    )
     try:
         ready, _, _ = select.select([process.stdout], [], [], 10.0)
         assert ready, "the emulator printed no port within 10 s"

@@ -81,10 +81,21 @@ def test_alarm_lock_unlock_and_error_codes(raw):
     assert raw.ask("G0X1", last="error") == ["error:9"]  # G-code locked in alarm
     assert raw.ask("$X") == ["[MSG:Caution: Unlocked]", "ok"]
     assert raw.ask("") == ["ok"]  # an empty line is acknowledged, for syncing
-    cases = {"Q1": "error:20", "G1X": "error:2", "1": "error:1", "$Q": "error:3",
-             "G1X1": "error:22", "G0X1X2": "error:25", "G0G1X1": "error:21",
-             "G1" + "X1" * 40: "error:11", "$J=X1": "error:22", "$J=G2X1F9": "error:16",
-             "G4": "error:28", "$20=1.5x": "error:2", "$110=-5": "error:4"}
+    cases = {
+        "Q1": "error:20",
+        "G1X": "error:2",
+        "1": "error:1",
+        "$Q": "error:3",
+        "G1X1": "error:22",
+        "G0X1X2": "error:25",
+        "G0G1X1": "error:21",
+        "G1" + "X1" * 40: "error:11",
+        "$J=X1": "error:22",
+        "$J=G2X1F9": "error:16",
+        "G4": "error:28",
+        "$20=1.5x": "error:2",
+        "$110=-5": "error:4",
+    }
     for line, expected in cases.items():
         assert raw.ask(line, last="error") == [expected], line
 
@@ -117,8 +128,10 @@ def test_gcode_soft_limit_is_a_critical_alarm_2(raw, grbl_emulator):
     assert raw.status().startswith("<Alarm|")
     assert grbl_emulator.rx == bytearray(b"$X\n")
     raw.send(b"\x18")
-    assert raw.lines_until("[MSG:")[-2:] == ["Grbl 1.1h ['$' for help]",
-                                             "[MSG:'$H'|'$X' to unlock]"]
+    assert raw.lines_until("[MSG:")[-2:] == [
+        "Grbl 1.1h ['$' for help]",
+        "[MSG:'$H'|'$X' to unlock]",
+    ]
     assert grbl_emulator.reported_position()["X"] == 0.0  # stopped under control, kept
 
 
@@ -155,8 +168,7 @@ def test_homing_runs_the_switch_cycle_and_sets_the_origin(raw, grbl_emulator):
     elapsed = time.monotonic() - start
     # search 22 mm at 50 mm/s, then pull-off / locate / pull-off 3 x 2 mm at 10 mm/s
     assert 0.9 * (22.0 / 50.0 + 0.6) < elapsed < 2.5
-    assert grbl_emulator.true_position() == pytest.approx({"X": 0.0, "Y": 0.0, "Z": 0.0,
-                                                           "A": 0.0})
+    assert grbl_emulator.true_position() == pytest.approx({"X": 0.0, "Y": 0.0, "Z": 0.0, "A": 0.0})
 
 
 def test_pelco_emulator_ignores_bad_checksums_and_other_addresses():

@@ -19,8 +19,9 @@ from omnipolar.rig import (
 SLACK_S = 0.4  # scheduling slack on top of a timeout on a loaded 2-core machine
 
 
-def test_dropped_ok_times_out_then_the_link_resynchronises(idle_rig, grbl_emulator,
-                                                           reply_timeout_s):
+def test_dropped_ok_times_out_then_the_link_resynchronises(
+    idle_rig, grbl_emulator, reply_timeout_s
+):
     grbl_emulator.drop_next_ok()
     start = time.monotonic()
     with pytest.raises(RigTimeout, match="no reply to '\\$J=.*expected 'ok'"):
@@ -34,8 +35,9 @@ def test_dropped_ok_times_out_then_the_link_resynchronises(idle_rig, grbl_emulat
     assert idle_rig.wait_idle(timeout_s=5)["rail_mm"] == 50.0
 
 
-def test_late_ok_after_a_timeout_is_not_taken_for_the_next_line(idle_rig, grbl_emulator,
-                                                                 reply_timeout_s):
+def test_late_ok_after_a_timeout_is_not_taken_for_the_next_line(
+    idle_rig, grbl_emulator, reply_timeout_s
+):
     grbl_emulator.stall(reply_timeout_s * 2.5)  # the 'ok' comes, but too late
     with pytest.raises(RigTimeout):
         idle_rig.link.command("G4P0")
@@ -45,8 +47,7 @@ def test_late_ok_after_a_timeout_is_not_taken_for_the_next_line(idle_rig, grbl_e
     assert idle_rig.link.stray_acks == 1
 
 
-def test_garbage_is_reported_and_a_status_report_confirms_again(idle_rig, grbl_emulator,
-                                                                wait_for):
+def test_garbage_is_reported_and_a_status_report_confirms_again(idle_rig, grbl_emulator, wait_for):
     errors_before = len(idle_rig.link.protocol_errors)
     grbl_emulator.send_garbage()
     wait_for(lambda: len(idle_rig.link.protocol_errors) > errors_before, what="garbage seen")
@@ -80,8 +81,7 @@ def test_corrupt_status_report_is_not_believed(idle_rig, grbl_emulator):
     assert any("expected a number" in e for e in idle_rig.link.protocol_errors)
 
 
-def test_stall_while_idle_times_out_then_resynchronises(idle_rig, grbl_emulator,
-                                                        reply_timeout_s):
+def test_stall_while_idle_times_out_then_resynchronises(idle_rig, grbl_emulator, reply_timeout_s):
     grbl_emulator.stall(0.6)
     start = time.monotonic()
     with pytest.raises(RigTimeout, match="no status report"):
@@ -92,8 +92,7 @@ def test_stall_while_idle_times_out_then_resynchronises(idle_rig, grbl_emulator,
     assert idle_rig.status().state is RigState.IDLE
 
 
-def test_stall_mid_move_is_detected_within_the_timeout(idle_rig, grbl_emulator,
-                                                       reply_timeout_s):
+def test_stall_mid_move_is_detected_within_the_timeout(idle_rig, grbl_emulator, reply_timeout_s):
     idle_rig.move_to(rail_mm=400.0)
     time.sleep(0.05)
     grbl_emulator.stall(1.5)  # long enough to outlast detection and the refused move below
@@ -122,8 +121,9 @@ def test_reset_by_itself_while_idle_loses_the_position(idle_rig, grbl_emulator, 
     assert grbl_emulator.true_position()["X"] == pytest.approx(0.0)
 
 
-def test_reset_by_itself_without_homing_is_not_confirmed_by_a_report(make_grbl_emulator,
-                                                                    make_rig, wait_for):
+def test_reset_by_itself_without_homing_is_not_confirmed_by_a_report(
+    make_grbl_emulator, make_rig, wait_for
+):
     """Without homing GRBL comes back Idle at counter 0: only the banner says it was reset."""
     emulator = make_grbl_emulator(settings={20: 0, 22: 0}, start_position={"X": 0.0})
     rig = make_rig(emulator.port, limits={"rail_mm": (0.0, 400.0)})
@@ -161,8 +161,7 @@ def test_reset_by_itself_mid_move_raises_at_once(idle_rig, grbl_emulator):
     assert not idle_rig.position_known
 
 
-def test_port_disappearing_mid_move_raises_disconnected(idle_rig, grbl_emulator,
-                                                        reply_timeout_s):
+def test_port_disappearing_mid_move_raises_disconnected(idle_rig, grbl_emulator, reply_timeout_s):
     idle_rig.move_to(rail_mm=450.0)
     time.sleep(0.05)
     grbl_emulator.disappear()
@@ -175,8 +174,7 @@ def test_port_disappearing_mid_move_raises_disconnected(idle_rig, grbl_emulator,
         idle_rig.move_to(rail_mm=0.0)
 
 
-def test_port_disappearing_mid_read_raises_disconnected(idle_rig, grbl_emulator,
-                                                        reply_timeout_s):
+def test_port_disappearing_mid_read_raises_disconnected(idle_rig, grbl_emulator, reply_timeout_s):
     grbl_emulator.disappear(after_bytes=40)  # in the middle of the '$$' print-out
     start = time.monotonic()
     with pytest.raises(RigDisconnected):
@@ -184,8 +182,7 @@ def test_port_disappearing_mid_read_raises_disconnected(idle_rig, grbl_emulator,
     assert time.monotonic() - start < reply_timeout_s
 
 
-def test_port_disappearing_mid_homing_raises_disconnected(grbl_emulator, make_rig,
-                                                          reply_timeout_s):
+def test_port_disappearing_mid_homing_raises_disconnected(grbl_emulator, make_rig, reply_timeout_s):
     grbl_emulator.settings.update({24: 3000.0, 25: 6000.0})  # slow homing
     rig = make_rig(grbl_emulator.port)
     rig.connect()
@@ -196,8 +193,9 @@ def test_port_disappearing_mid_homing_raises_disconnected(grbl_emulator, make_ri
     assert time.monotonic() - start < reply_timeout_s + SLACK_S
 
 
-def test_reconnect_resynchronises_and_keeps_a_counted_position(make_grbl_emulator, make_rig,
-                                                               tmp_path):
+def test_reconnect_resynchronises_and_keeps_a_counted_position(
+    make_grbl_emulator, make_rig, tmp_path
+):
     emulator = make_grbl_emulator(link_path=str(tmp_path / "ttyGRBL"))
     rig = make_rig(emulator.port)
     rig.connect()
@@ -213,8 +211,7 @@ def test_reconnect_resynchronises_and_keeps_a_counted_position(make_grbl_emulato
     assert rig.position() == {"rail_mm": 200.0, "turntable_deg": 0.0}
 
 
-def test_reconnect_to_a_controller_reset_by_the_open_requires_homing(make_grbl_emulator,
-                                                                     make_rig):
+def test_reconnect_to_a_controller_reset_by_the_open_requires_homing(make_grbl_emulator, make_rig):
     emulator = make_grbl_emulator(reset_on_open=True)
     rig = make_rig(emulator.port)
     rig.connect()  # the open resets the board: banner, alarm lock

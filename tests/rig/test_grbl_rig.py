@@ -52,7 +52,9 @@ def test_move_by_is_relative(idle_rig):
     idle_rig.move_to(rail_mm=100.0, turntable_deg=90.0)
     idle_rig.wait_idle(timeout_s=5)
     assert idle_rig.move_by(rail_mm=-25.0, turntable_deg=15.0) == {
-        "rail_mm": 75.0, "turntable_deg": 105.0}
+        "rail_mm": 75.0,
+        "turntable_deg": 105.0,
+    }
     assert idle_rig.wait_idle(timeout_s=5) == {"rail_mm": 75.0, "turntable_deg": 105.0}
 
 
@@ -217,14 +219,14 @@ def test_reset_during_motion_is_alarm_3_and_loses_the_position(idle_rig, grbl_em
         idle_rig.move_to(rail_mm=10.0)
     # The abrupt halt lost steps: the truth and the counter differ until homing.
     assert grbl_emulator.true_position()["X"] != pytest.approx(
-        grbl_emulator.reported_position()["X"], abs=1e-3)
+        grbl_emulator.reported_position()["X"], abs=1e-3
+    )
     idle_rig.home()
     assert grbl_emulator.true_position()["X"] == pytest.approx(0.0)
     assert idle_rig.position()["rail_mm"] == 0.0
 
 
-def test_soft_limit_alarm_2_keeps_the_position_and_unlocks_after_a_reset(idle_rig,
-                                                                        grbl_emulator):
+def test_soft_limit_alarm_2_keeps_the_position_and_unlocks_after_a_reset(idle_rig, grbl_emulator):
     idle_rig.move_to(rail_mm=40.0)
     idle_rig.wait_idle(timeout_s=5)
     with pytest.raises(RigAlarm, match="ALARM:2") as info:
@@ -250,7 +252,9 @@ def test_unlock_without_homing_leaves_the_position_unknown(grbl_emulator, make_r
         rig.position()
     status = rig.status()
     assert status.position is None and status.reported_position == {
-        "rail_mm": 0.0, "turntable_deg": 0.0}
+        "rail_mm": 0.0,
+        "turntable_deg": 0.0,
+    }
     rig.home()
     assert rig.state is RigState.IDLE
 

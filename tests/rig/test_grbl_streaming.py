@@ -25,7 +25,8 @@ def test_streaming_many_lines_never_overflows_the_rx_buffer(idle_rig, grbl_emula
     assert 2 * 24 < grbl_emulator.max_rx_fill_bytes <= RX_BUFFER_BYTES - 1
     received = grbl_emulator.received_lines[lines_before:]
     assert [line for line in received if line.startswith("G53")] == [
-        f"G53G1X{0.25 * i:.3f}A{0.1 * (i % 50):.3f}F60000" for i in range(1, 251)]
+        f"G53G1X{0.25 * i:.3f}A{0.1 * (i % 50):.3f}F60000" for i in range(1, 251)
+    ]
     assert final == {"rail_mm": 62.5, "turntable_deg": 0.0}
     assert grbl_emulator.true_position()["X"] == pytest.approx(62.5)
     assert elapsed < 10.0

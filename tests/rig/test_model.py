@@ -40,15 +40,17 @@ def model() -> RigModel:
 
 
 def test_rail_move_is_a_pure_translation(model):
-    rotation, t = model.motion({"rail_mm": 0.0, "turntable_deg": 0.0},
-                               {"rail_mm": 250.0, "turntable_deg": 0.0})
+    rotation, t = model.motion(
+        {"rail_mm": 0.0, "turntable_deg": 0.0}, {"rail_mm": 250.0, "turntable_deg": 0.0}
+    )
     np.testing.assert_allclose(rotation, np.eye(3), atol=EXACT)
     np.testing.assert_allclose(t, [250.0, 0.0, 0.0], atol=EXACT)
 
 
 def test_turntable_swings_the_offset_viewpoint(model):
-    rotation, t = model.motion({"rail_mm": 0.0, "turntable_deg": 0.0},
-                               {"rail_mm": 0.0, "turntable_deg": 90.0})
+    rotation, t = model.motion(
+        {"rail_mm": 0.0, "turntable_deg": 0.0}, {"rail_mm": 0.0, "turntable_deg": 90.0}
+    )
     # F goes from (120, 0) to (0, 120) round the axis; camera 2 is turned by +90 deg.
     np.testing.assert_allclose(t, [-120.0, 120.0, 0.0], atol=1e-9)
     np.testing.assert_allclose(rotation, rotation_z(-math.pi / 2), atol=EXACT)
@@ -102,20 +104,28 @@ def test_load_from_file(tmp_path, model):
     np.testing.assert_allclose(loaded.viewpoint_mm, model.viewpoint_mm)
 
 
-@pytest.mark.parametrize("text, message", [
-    ("[camera]\nviewpoint_mm=[0,0,0]\n", "missing mirror_axis"),
-    ("[[joint]]\nname='rail_mm'\ntype='screw'\n[camera]\n", "prismatic' or 'revolute"),
-    ("[[joint]]\nname='rail'\ntype='prismatic'\ndirection=[1,0,0]\n", "ending in _mm"),
-    ("[[joint]]\nname='turn_mm'\ntype='revolute'\naxis=[0,0,1]\n", "_deg or _rad"),
-    ("[[joint]]\nname='rail_mm'\ntype='prismatic'\ndirection=[0,0,0]\n[camera]\n"
-     "viewpoint_mm=[0,0,0]\nmirror_axis=[0,0,1]\n", "zero vector"),
-    ("[[joint]]\nname='rail_mm'\ntype='prismatic'\ndirection=[1,0]\n", "3 finite numbers"),
-    ("[[joint]]\nname='rail_mm'\ntype='prismatic'\ndirection=[1,0,0]\ncolour='red'\n",
-     "unknown keys \\['colour'\\]"),
-    ("[camera]\nviewpoint_mm=[0,0,0]\nmirror_axis=[0,0,1]\nx_axis=[0,0,2]\n", "parallel"),
-    ("[cam]\n", "unknown sections"),
-    ("[camera\n", "not valid TOML"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("[camera]\nviewpoint_mm=[0,0,0]\n", "missing mirror_axis"),
+        ("[[joint]]\nname='rail_mm'\ntype='screw'\n[camera]\n", "prismatic' or 'revolute"),
+        ("[[joint]]\nname='rail'\ntype='prismatic'\ndirection=[1,0,0]\n", "ending in _mm"),
+        ("[[joint]]\nname='turn_mm'\ntype='revolute'\naxis=[0,0,1]\n", "_deg or _rad"),
+        (
+            "[[joint]]\nname='rail_mm'\ntype='prismatic'\ndirection=[0,0,0]\n[camera]\n"
+            "viewpoint_mm=[0,0,0]\nmirror_axis=[0,0,1]\n",
+            "zero vector",
+        ),
+        ("[[joint]]\nname='rail_mm'\ntype='prismatic'\ndirection=[1,0]\n", "3 finite numbers"),
+        (
+            "[[joint]]\nname='rail_mm'\ntype='prismatic'\ndirection=[1,0,0]\ncolour='red'\n",
+            "unknown keys \\['colour'\\]",
+        ),
+        ("[camera]\nviewpoint_mm=[0,0,0]\nmirror_axis=[0,0,1]\nx_axis=[0,0,2]\n", "parallel"),
+        ("[cam]\n", "unknown sections"),
+        ("[camera\n", "not valid TOML"),
+    ],
+)
 def test_bad_models_name_the_problem(text, message):
     with pytest.raises(ValueError, match=message):
         RigModel.from_toml(text)

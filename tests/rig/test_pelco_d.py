@@ -170,8 +170,9 @@ def test_every_reply_is_checked_even_with_noise(head, pelco_emulator):
 
 def test_noise_arriving_with_a_reply_cannot_pass_as_one(head, pelco_emulator):
     pelco_emulator.drop_next_reply()  # the head says nothing, then noise arrives "as reply"
-    timer = threading.Timer(0.05, pelco_emulator.send_garbage,
-                            args=(bytes((0xFF, 0x01, 0x00, 0x59, 0x12, 0x34, 0x00)),))
+    timer = threading.Timer(
+        0.05, pelco_emulator.send_garbage, args=(bytes((0xFF, 0x01, 0x00, 0x59, 0x12, 0x34, 0x00)),)
+    )
     timer.start()
     with pytest.raises(RigProtocolError, match="checksum"):
         head.position()

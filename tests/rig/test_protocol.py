@@ -20,11 +20,14 @@ def test_ok_error_and_alarm_carry_their_meanings():
     assert "unknown" in error_meaning(99) and "unknown" in alarm_meaning(99)
 
 
-@pytest.mark.parametrize("line, version", [
-    ("Grbl 1.1h ['$' for help]", "1.1h"),
-    ("Grbl 1.1f ['$' for help]", "1.1f"),
-    ("GrblHAL 1.1f ['$' or '$HELP' for help]", "1.1f"),
-])
+@pytest.mark.parametrize(
+    "line, version",
+    [
+        ("Grbl 1.1h ['$' for help]", "1.1h"),
+        ("Grbl 1.1f ['$' for help]", "1.1f"),
+        ("GrblHAL 1.1f ['$' or '$HELP' for help]", "1.1f"),
+    ],
+)
 def test_welcome_banner(line, version):
     assert p.parse_grbl_line(line) == p.Welcome(version)
 
@@ -32,7 +35,8 @@ def test_welcome_banner(line, version):
 def test_full_status_report():
     report = p.parse_grbl_line(
         "<Hold:0|MPos:250.000,-1.500,0.000,30.000|Bf:15,128|Ln:99|FS:500,8000|Ov:100,90,100|"
-        "A:SF|Pn:XA|WCO:0.000,1.000,0.000,0.000>")
+        "A:SF|Pn:XA|WCO:0.000,1.000,0.000,0.000>"
+    )
     assert isinstance(report, p.StatusReport)
     assert (report.state, report.substate) == ("Hold", 0)
     assert report.machine_position == (250.0, -1.5, 0.0, 30.0)
@@ -52,15 +56,18 @@ def test_status_report_with_work_position_and_plain_feed():
     assert report.pins == frozenset()
 
 
-@pytest.mark.parametrize("line, expected", [
-    ("<Idle|MPos:1.0#0,0.000,0.000|FS:0,0>", "expected a number"),
-    ("<Idle|FS:0,0>", "exactly one of MPos: or WPos:"),
-    ("<Idle|MPos:0,0,0|WPos:0,0,0>", "exactly one of MPos: or WPos:"),
-    ("<Dancing|MPos:0,0,0>", "is not one of"),
-    ("<Idle|MPos:0,0,0", "not enclosed"),
-    ("<Idle|MPos0,0,0>", "has no ':'"),
-    ("<Hold:x|MPos:0,0,0>", "expected an integer"),
-])
+@pytest.mark.parametrize(
+    "line, expected",
+    [
+        ("<Idle|MPos:1.0#0,0.000,0.000|FS:0,0>", "expected a number"),
+        ("<Idle|FS:0,0>", "exactly one of MPos: or WPos:"),
+        ("<Idle|MPos:0,0,0|WPos:0,0,0>", "exactly one of MPos: or WPos:"),
+        ("<Dancing|MPos:0,0,0>", "is not one of"),
+        ("<Idle|MPos:0,0,0", "not enclosed"),
+        ("<Idle|MPos0,0,0>", "has no ':'"),
+        ("<Hold:x|MPos:0,0,0>", "expected an integer"),
+    ],
+)
 def test_malformed_status_reports_are_refused_with_reason(line, expected):
     with pytest.raises(RigProtocolError, match=expected):
         p.parse_grbl_line(line)
@@ -72,13 +79,15 @@ def test_settings_messages_and_feedback():
     assert p.parse_grbl_line("[MSG:Reset to continue]") == p.Message("Reset to continue")
     assert p.parse_grbl_line("[MSG:'$H'|'$X' to unlock]") == p.Message("'$H'|'$X' to unlock")
     assert p.parse_grbl_line("[GC:G0 G54 G17 G21 G90 G94 M5 M9 T0 F0 S0]") == p.Feedback(
-        "GC", "G0 G54 G17 G21 G90 G94 M5 M9 T0 F0 S0")
+        "GC", "G0 G54 G17 G21 G90 G94 M5 M9 T0 F0 S0"
+    )
     assert p.parse_grbl_line("[VER:1.1h.20190830:]") == p.Feedback("VER", "1.1h.20190830:")
     assert p.parse_grbl_line("[OPT:VZ,15,128]") == p.Feedback("OPT", "VZ,15,128")
     assert p.parse_grbl_line("[HLP:$$ $# $G]").kind == "HLP"
     assert p.parse_grbl_line("[G54:0.000,0.000,0.000]") == p.Feedback("G54", "0.000,0.000,0.000")
     assert p.parse_grbl_line("[PRB:0.000,0.000,0.000:0]") == p.Feedback(
-        "PRB", "0.000,0.000,0.000:0")
+        "PRB", "0.000,0.000,0.000:0"
+    )
     assert p.parse_grbl_line(">G54G20:ok") == p.StartupLine("G54G20", "ok")
     assert p.parse_grbl_line(">G54:error:7") == p.StartupLine("G54", "error:7")
 
@@ -127,6 +136,7 @@ def test_setting_meanings_name_axis_and_unit():
 
 # --- Pelco-D ---------------------------------------------------------------------------------
 
+
 def test_pelco_frame_layout_and_checksum():
     frame = p.pelco_pan_tilt(1, 0x20, -0x10).to_bytes()  # right at 0x20, down at 0x10
     assert frame == bytes((0xFF, 0x01, 0x00, 0x12, 0x20, 0x10, 0x43))
@@ -139,7 +149,8 @@ def test_pelco_frame_layout_and_checksum():
 
 def test_pelco_extended_and_preset_commands():
     assert p.pelco_extended(1, p.PELCO_SET_PAN, 9000).to_bytes() == bytes(
-        (0xFF, 0x01, 0x00, 0x4B, 0x23, 0x28, 0x97))
+        (0xFF, 0x01, 0x00, 0x4B, 0x23, 0x28, 0x97)
+    )
     assert p.pelco_extended(1, p.PELCO_QUERY_TILT).to_bytes()[3] == 0x53
     assert p.pelco_preset(1, p.PELCO_GO_TO_PRESET, 3).to_bytes()[3:6] == bytes((0x07, 0, 3))
     with pytest.raises(ValueError, match="1..255"):
@@ -148,8 +159,9 @@ def test_pelco_extended_and_preset_commands():
         p.pelco_preset(1, p.PELCO_SET_PAN, 1)
 
 
-@pytest.mark.parametrize("tilt_deg, hundredths", [(0.0, 0), (45.5, 4550), (-5.0, 35500),
-                                                  (-90.0, 27000), (90.0, 9000)])
+@pytest.mark.parametrize(
+    "tilt_deg, hundredths", [(0.0, 0), (45.5, 4550), (-5.0, 35500), (-90.0, 27000), (90.0, 9000)]
+)
 def test_tilt_encoding_round_trips(tilt_deg, hundredths):
     assert p.tilt_to_hundredths(tilt_deg) == hundredths
     assert p.tilt_from_hundredths(hundredths) == pytest.approx(tilt_deg)

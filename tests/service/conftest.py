@@ -39,16 +39,22 @@ def computed_pair(server) -> dict:
     """A session with frames A and B captured by the lab 120 mm and 20 degrees apart, and
     their pair computed: {"session", "frame_a", "frame_b", "pair"}."""
     with server.client() as c:
-        assert c.post("/api/rig/move", json={"rail_mm": 0.0, "turntable_deg": 0.0}).status_code \
-            == 200
+        assert (
+            c.post("/api/rig/move", json={"rail_mm": 0.0, "turntable_deg": 0.0}).status_code == 200
+        )
         session = c.post("/api/sessions", json={"name": "pair fixture"}).json()
         frame_a = c.post(f"/api/sessions/{session['id']}/capture", json={"role": "A"}).json()
         moved = c.post("/api/rig/move", json={"rail_mm": 120.0, "turntable_deg": 20.0})
         assert moved.status_code == 200, moved.text
         frame_b = c.post(f"/api/sessions/{session['id']}/capture", json={"role": "B"}).json()
-        created = c.post(f"/api/sessions/{session['id']}/pairs",
-                         json={"frame_a": frame_a["id"], "frame_b": frame_b["id"],
-                               "points": [[300.0, 420.0], [700.0, 650.0]]})
+        created = c.post(
+            f"/api/sessions/{session['id']}/pairs",
+            json={
+                "frame_a": frame_a["id"],
+                "frame_b": frame_b["id"],
+                "points": [[300.0, 420.0], [700.0, 650.0]],
+            },
+        )
         assert created.status_code == 202, created.text
         job = wait_job(c, created.json()["job"]["id"])
         assert job["state"] == "done", job["error"]

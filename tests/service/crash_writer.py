@@ -63,9 +63,16 @@ def main(data_dir: str, first: int, window: str | None, count: int) -> None:
     print("ready", flush=True)
     index, previous = first, None
     while True:
-        frame = store.add_frame(session["id"], frame_pixels(index), role="", camera_id="crash",
-                                calibration_id=None, position={"rail_mm": float(index)},
-                                timestamp_ns=index, source="capture")
+        frame = store.add_frame(
+            session["id"],
+            frame_pixels(index),
+            role="",
+            camera_id="crash",
+            calibration_id=None,
+            position={"rail_mm": float(index)},
+            timestamp_ns=index,
+            source="capture",
+        )
         print(f"frame {index} {frame['id']}", flush=True)
         if previous is not None:
             pair = store.create_pair(session["id"], previous, frame["id"], {"index": index})

@@ -16,9 +16,9 @@ import uvicorn
 from omnipolar.service import Settings, create_app
 from omnipolar.service.cli import bind
 
-TEST_WATCHDOG_S = 60.0     # a hung test fails the run instead of holding CI
-START_TIMEOUT_S = 30.0     # the lab opens and homes in about a second; CI can be slow
-PAIR_TIMEOUT_S = 60.0      # one 1024 px pair takes well under a second here
+TEST_WATCHDOG_S = 60.0  # a hung test fails the run instead of holding CI
+START_TIMEOUT_S = 30.0  # the lab opens and homes in about a second; CI can be slow
+PAIR_TIMEOUT_S = 60.0  # one 1024 px pair takes well under a second here
 # The lab's sim camera at 10 Hz rather than its default 60: an idle lab then costs ~6 % of a
 # core instead of ~30 %, which the rest of the suite (and CI's other jobs) gets back.
 TEST_CAMERA_URI = "sim://?scene=room&noise=1&fps=10"
@@ -35,11 +35,13 @@ class RunningServer:
         self.sock = bind(settings.host, 0)
         host, port = self.sock.getsockname()[:2]
         self.url = f"http://{host}:{port}"
-        config = uvicorn.Config(self.app, log_level="warning", timeout_graceful_shutdown=1,
-                                lifespan="on")
+        config = uvicorn.Config(
+            self.app, log_level="warning", timeout_graceful_shutdown=1, lifespan="on"
+        )
         self.server = uvicorn.Server(config)
-        self.thread = threading.Thread(target=self.server.run, kwargs={"sockets": [self.sock]},
-                                       daemon=True)
+        self.thread = threading.Thread(
+            target=self.server.run, kwargs={"sockets": [self.sock]}, daemon=True
+        )
         self.thread.start()
         deadline = time.monotonic() + START_TIMEOUT_S
         while not self.server.started:

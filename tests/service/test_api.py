@@ -79,8 +79,9 @@ def test_conic_of_an_inlier_passes_through_its_match(client, computed_pair):
     u_a, u_b = np.array(result["u_a"]), np.array(result["u_b"])
     inliers = np.flatnonzero(result["inliers"])
     for k in inliers[:: max(1, len(inliers) // 12)]:
-        answer = client.get(f"/api/pairs/{pair['id']}/conic",
-                            params={"u": u_a[k, 0], "v": u_a[k, 1]})
+        answer = client.get(
+            f"/api/pairs/{pair['id']}/conic", params={"u": u_a[k, 0], "v": u_a[k, 1]}
+        )
         assert answer.status_code == 200, answer.text
         conic = answer.json()
         C = np.array(conic["conic"])
@@ -93,8 +94,9 @@ def test_conic_of_an_inlier_passes_through_its_match(client, computed_pair):
         assert arc.min() >= -1 and arc.max() <= 1024
         assert conic["epipoles_target"] == result["epipoles_b"]
         assert conic["epipoles_source"] == result["epipoles_a"]
-        back = client.get(f"/api/pairs/{pair['id']}/conic",
-                          params={"u": u_b[k, 0], "v": u_b[k, 1], "source": "b"}).json()
+        back = client.get(
+            f"/api/pairs/{pair['id']}/conic", params={"u": u_b[k, 0], "v": u_b[k, 1], "source": "b"}
+        ).json()
         assert back["target"] == "a"
         assert op.conic_distance(np.array(back["conic"]), u_a[k][None])[0] < INLIER_THRESHOLD_PX
 
@@ -102,17 +104,22 @@ def test_conic_of_an_inlier_passes_through_its_match(client, computed_pair):
 def test_conic_endpoint_matches_the_pairs_own_conics(client, computed_pair):
     pair = computed_pair["pair"]
     for point, expected in zip(pair["request"]["points"], pair["result"]["conics"]):
-        conic = client.get(f"/api/pairs/{pair['id']}/conic",
-                           params={"u": point[0], "v": point[1]}).json()["conic"]
+        conic = client.get(
+            f"/api/pairs/{pair['id']}/conic", params={"u": point[0], "v": point[1]}
+        ).json()["conic"]
         C, D = np.array(conic), np.array(expected)
         assert min(np.abs(C - D).max(), np.abs(C + D).max()) < 1e-9  # same up to sign
 
 
 def test_job_progress_events_rise_to_done(server, computed_pair):
     with server.client() as c:
-        created = c.post(f"/api/sessions/{computed_pair['session']['id']}/pairs",
-                         json={"frame_a": computed_pair["frame_a"]["id"],
-                               "frame_b": computed_pair["frame_b"]["id"]}).json()
+        created = c.post(
+            f"/api/sessions/{computed_pair['session']['id']}/pairs",
+            json={
+                "frame_a": computed_pair["frame_a"]["id"],
+                "frame_b": computed_pair["frame_b"]["id"],
+            },
+        ).json()
         events = []
         with c.stream("GET", f"/api/jobs/{created['job']['id']}/events") as stream:
             assert stream.headers["content-type"].startswith("text/event-stream")
@@ -135,7 +142,8 @@ def test_uploads_with_manual_matches_use_the_calibration_put_for_their_camera(cl
     """A camera the service has never seen: its frames are uploaded, a pair is refused until
     a calibration is PUT for it, then manual correspondences of a synthetic scene with a known
     motion give that motion back."""
-    from omnipolar.demo import paper_camera, rig_motion
+    from omnipolar.app.demo import rig_motion
+    from omnipolar.cameras import paper_camera
 
     camera = paper_camera()
     R, t = rig_motion(150.0, 25.0)
@@ -144,15 +152,21 @@ def test_uploads_with_manual_matches_use_the_calibration_put_for_their_camera(cl
     frames = []
     for k in range(2):
         image = np.random.default_rng(k).integers(0, 255, (1024, 1024), dtype=np.uint8)
-        answer = client.post(f"/api/sessions/{session}/frames",
-                             params={"camera_id": "bench-2", "role": "AB"[k]},
-                             content=_png(image), headers={"Content-Type": "image/png"})
+        answer = client.post(
+            f"/api/sessions/{session}/frames",
+            params={"camera_id": "bench-2", "role": "AB"[k]},
+            content=_png(image),
+            headers={"Content-Type": "image/png"},
+        )
         assert answer.status_code == 201, answer.text
         frames.append(answer.json()["id"])
         stored = client.get(f"/api/frames/{frames[-1]}/image.png").content
         np.testing.assert_array_equal(np.asarray(Image.open(io.BytesIO(stored))), image)
-    body = {"frame_a": frames[0], "frame_b": frames[1],
-            "matches": {"u_a": scene["u1"].tolist(), "u_b": scene["u2"].tolist()}}
+    body = {
+        "frame_a": frames[0],
+        "frame_b": frames[1],
+        "matches": {"u_a": scene["u1"].tolist(), "u_b": scene["u2"].tolist()},
+    }
     refused = client.post(f"/api/sessions/{session}/pairs", json=body)
     assert refused.status_code == 409 and "bench-2" in refused.json()["detail"]
 
@@ -196,9 +210,16 @@ def test_calibration_in_use_is_the_newest_and_frames_keep_theirs(client):
 
 def test_openapi_documents_units_and_shapes(client):
     spec = client.get("/openapi.json").json()
-    for path in ("/api/devices", "/api/rig/move", "/api/sessions/{session_id}/capture",
-                 "/api/sessions/{session_id}/pairs", "/api/pairs/{pair_id}/conic",
-                 "/api/jobs/{job_id}/events", "/api/calibration", "/api/stream.mjpg"):
+    for path in (
+        "/api/devices",
+        "/api/rig/move",
+        "/api/sessions/{session_id}/capture",
+        "/api/sessions/{session_id}/pairs",
+        "/api/pairs/{pair_id}/conic",
+        "/api/jobs/{job_id}/events",
+        "/api/calibration",
+        "/api/stream.mjpg",
+    ):
         assert path in spec["paths"], path
     text = json.dumps(spec)
     assert "pixels, (u, v), u = column" in text

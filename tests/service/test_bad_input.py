@@ -24,125 +24,331 @@ def ids(server, computed_pair) -> dict:
     uploaded frame of a camera without calibration, a done pair, a session elsewhere."""
     with server.client() as c:
         session = computed_pair["session"]["id"]
-        foreign = c.post(f"/api/sessions/{session}/frames", params={"camera_id": "uncalibrated"},
-                         content=png_bytes(1024), headers={"Content-Type": "image/png"})
+        foreign = c.post(
+            f"/api/sessions/{session}/frames",
+            params={"camera_id": "uncalibrated"},
+            content=png_bytes(1024),
+            headers={"Content-Type": "image/png"},
+        )
         assert foreign.status_code == 201, foreign.text
         other_session = c.post("/api/sessions", json={"name": "other"}).json()["id"]
-        stranger = c.post(f"/api/sessions/{other_session}/frames",
-                          params={"camera_id": "uncalibrated"}, content=png_bytes(64),
-                          headers={"Content-Type": "image/png"}).json()["id"]
-    return {"session": session, "a": computed_pair["frame_a"]["id"],
-            "b": computed_pair["frame_b"]["id"], "foreign": foreign.json()["id"],
-            "pair": computed_pair["pair"]["id"], "stranger": stranger}
+        stranger = c.post(
+            f"/api/sessions/{other_session}/frames",
+            params={"camera_id": "uncalibrated"},
+            content=png_bytes(64),
+            headers={"Content-Type": "image/png"},
+        ).json()["id"]
+    return {
+        "session": session,
+        "a": computed_pair["frame_a"]["id"],
+        "b": computed_pair["frame_b"]["id"],
+        "foreign": foreign.json()["id"],
+        "pair": computed_pair["pair"]["id"],
+        "stranger": stranger,
+    }
 
 
 JSON = {"Content-Type": "application/json"}
 
 # (name, method, path, options, expected status, words the message must contain)
 CASES = [
-    ("malformed json", "POST", "/api/sessions", {"content": b'{"name": ', "headers": JSON},
-     422, "json"),
+    (
+        "malformed json",
+        "POST",
+        "/api/sessions",
+        {"content": b'{"name": ', "headers": JSON},
+        422,
+        "json",
+    ),
     ("json of the wrong type", "POST", "/api/sessions", {"json": ["a", "list"]}, 422, "body"),
-    ("unknown field", "POST", "/api/sessions", {"json": {"name": "x", "colour": 1}}, 422,
-     "extra"),
-    ("not json content type", "POST", "/api/sessions",
-     {"content": b'{"name": "x"}', "headers": {"Content-Type": "text/plain"}}, 422, "body"),
+    ("unknown field", "POST", "/api/sessions", {"json": {"name": "x", "colour": 1}}, 422, "extra"),
+    (
+        "not json content type",
+        "POST",
+        "/api/sessions",
+        {"content": b'{"name": "x"}', "headers": {"Content-Type": "text/plain"}},
+        422,
+        "body",
+    ),
     ("empty name", "POST", "/api/sessions", {"json": {"name": ""}}, 422, "name"),
-    ("NaN in a move", "POST", "/api/rig/move",
-     {"content": b'{"rail_mm": NaN}', "headers": JSON}, 422, "finite"),
-    ("Infinity in a move", "POST", "/api/rig/move",
-     {"content": b'{"turntable_deg": Infinity}', "headers": JSON}, 422, "finite"),
+    (
+        "NaN in a move",
+        "POST",
+        "/api/rig/move",
+        {"content": b'{"rail_mm": NaN}', "headers": JSON},
+        422,
+        "finite",
+    ),
+    (
+        "Infinity in a move",
+        "POST",
+        "/api/rig/move",
+        {"content": b'{"turntable_deg": Infinity}', "headers": JSON},
+        422,
+        "finite",
+    ),
     ("move without an axis", "POST", "/api/rig/move", {"json": {}}, 422, "rail_mm"),
     ("move to an unknown axis", "POST", "/api/rig/move", {"json": {"tilt_deg": 3}}, 422, "extra"),
-    ("move past the soft limits", "POST", "/api/rig/move", {"json": {"rail_mm": 1e6}}, 422,
-     "limit"),
+    (
+        "move past the soft limits",
+        "POST",
+        "/api/rig/move",
+        {"json": {"rail_mm": 1e6}},
+        422,
+        "limit",
+    ),
     ("unknown session", "GET", f"/api/sessions/{MISSING}", {}, 404, "no session"),
-    ("session id with a path", "GET", "/api/sessions/..%2F..%2Fetc%2Fpasswd", {}, 404,
-     "not found"),
+    ("session id with a path", "GET", "/api/sessions/..%2F..%2Fetc%2Fpasswd", {}, 404, "not found"),
     ("malformed session id", "GET", "/api/sessions/0123-not-hex", {}, 422, "session_id"),
     ("unknown frame", "GET", f"/api/frames/{MISSING}", {}, 404, "no frame"),
     ("unknown frame image", "GET", f"/api/frames/{MISSING}/image.png", {}, 404, "no frame"),
-    ("frame id with a path", "GET", "/api/frames/%2Fetc%2Fpasswd/image.png", {}, 404,
-     "not found"),
+    ("frame id with a path", "GET", "/api/frames/%2Fetc%2Fpasswd/image.png", {}, 404, "not found"),
     ("frame id with dots", "GET", "/api/frames/..%2E/image.png", {}, 422, "frame_id"),
     ("upper-case id", "GET", f"/api/frames/{MISSING.upper()}", {}, 422, "frame_id"),
     ("unknown pair", "GET", f"/api/pairs/{MISSING}", {}, 404, "no pair"),
     ("unknown job", "GET", f"/api/jobs/{MISSING}", {}, 404, "no job"),
-    ("capture into an unknown session", "POST", f"/api/sessions/{MISSING}/capture",
-     {"json": {"role": "A"}}, 404, "no session"),
-    ("capture with a bad role", "POST", "/api/sessions/{session}/capture",
-     {"json": {"role": "C"}}, 422, "role"),
-    ("pair of unknown frames", "POST", "/api/sessions/{session}/pairs",
-     {"json": {"frame_a": MISSING, "frame_b": "{b}"}}, 404, "no frame"),
-    ("pair of one frame twice", "POST", "/api/sessions/{session}/pairs",
-     {"json": {"frame_a": "{a}", "frame_b": "{a}"}}, 422, "two different frames"),
-    ("pair with a frame of another session", "POST", "/api/sessions/{session}/pairs",
-     {"json": {"frame_a": "{a}", "frame_b": "{stranger}"}}, 422, "another session"),
-    ("pair of two cameras, one uncalibrated", "POST", "/api/sessions/{session}/pairs",
-     {"json": {"frame_a": "{a}", "frame_b": "{foreign}"}}, 409, "different cameras"),
-    ("points of the wrong shape", "POST", "/api/sessions/{session}/pairs",
-     {"json": {"frame_a": "{a}", "frame_b": "{b}", "points": [[1.0, 2.0, 3.0]]}}, 422,
-     "points"),
-    ("a point that is not a pair", "POST", "/api/sessions/{session}/pairs",
-     {"json": {"frame_a": "{a}", "frame_b": "{b}", "points": [5.0, 6.0]}}, 422, "points"),
-    ("NaN point", "POST", "/api/sessions/{session}/pairs",
-     {"content": b'{"frame_a": "{a}", "frame_b": "{b}", "points": [[NaN, 1.0]]}',
-      "headers": JSON}, 422, "finite"),
-    ("point outside the frame", "POST", "/api/sessions/{session}/pairs",
-     {"json": {"frame_a": "{a}", "frame_b": "{b}", "points": [[5000.0, 1.0]]}}, 422,
-     "outside"),
-    ("matches that do not pair up", "POST", "/api/sessions/{session}/pairs",
-     {"json": {"frame_a": "{a}", "frame_b": "{b}",
-               "matches": {"u_a": [[1.0, 2.0]] * 9, "u_b": [[1.0, 2.0]] * 8}}}, 422,
-     "pair up"),
-    ("too many points", "POST", "/api/sessions/{session}/pairs",
-     {"json": {"frame_a": "{a}", "frame_b": "{b}", "points": [[10.0, 10.0]] * 300}}, 413,
-     "at most"),
-    ("conic of an unknown pair", "GET", f"/api/pairs/{MISSING}/conic?u=1&v=2", {}, 404,
-     "no pair"),
+    (
+        "capture into an unknown session",
+        "POST",
+        f"/api/sessions/{MISSING}/capture",
+        {"json": {"role": "A"}},
+        404,
+        "no session",
+    ),
+    (
+        "capture with a bad role",
+        "POST",
+        "/api/sessions/{session}/capture",
+        {"json": {"role": "C"}},
+        422,
+        "role",
+    ),
+    (
+        "pair of unknown frames",
+        "POST",
+        "/api/sessions/{session}/pairs",
+        {"json": {"frame_a": MISSING, "frame_b": "{b}"}},
+        404,
+        "no frame",
+    ),
+    (
+        "pair of one frame twice",
+        "POST",
+        "/api/sessions/{session}/pairs",
+        {"json": {"frame_a": "{a}", "frame_b": "{a}"}},
+        422,
+        "two different frames",
+    ),
+    (
+        "pair with a frame of another session",
+        "POST",
+        "/api/sessions/{session}/pairs",
+        {"json": {"frame_a": "{a}", "frame_b": "{stranger}"}},
+        422,
+        "another session",
+    ),
+    (
+        "pair of two cameras, one uncalibrated",
+        "POST",
+        "/api/sessions/{session}/pairs",
+        {"json": {"frame_a": "{a}", "frame_b": "{foreign}"}},
+        409,
+        "different cameras",
+    ),
+    (
+        "points of the wrong shape",
+        "POST",
+        "/api/sessions/{session}/pairs",
+        {"json": {"frame_a": "{a}", "frame_b": "{b}", "points": [[1.0, 2.0, 3.0]]}},
+        422,
+        "points",
+    ),
+    (
+        "a point that is not a pair",
+        "POST",
+        "/api/sessions/{session}/pairs",
+        {"json": {"frame_a": "{a}", "frame_b": "{b}", "points": [5.0, 6.0]}},
+        422,
+        "points",
+    ),
+    (
+        "NaN point",
+        "POST",
+        "/api/sessions/{session}/pairs",
+        {
+            "content": b'{"frame_a": "{a}", "frame_b": "{b}", "points": [[NaN, 1.0]]}',
+            "headers": JSON,
+        },
+        422,
+        "finite",
+    ),
+    (
+        "point outside the frame",
+        "POST",
+        "/api/sessions/{session}/pairs",
+        {"json": {"frame_a": "{a}", "frame_b": "{b}", "points": [[5000.0, 1.0]]}},
+        422,
+        "outside",
+    ),
+    (
+        "matches that do not pair up",
+        "POST",
+        "/api/sessions/{session}/pairs",
+        {
+            "json": {
+                "frame_a": "{a}",
+                "frame_b": "{b}",
+                "matches": {"u_a": [[1.0, 2.0]] * 9, "u_b": [[1.0, 2.0]] * 8},
+            }
+        },
+        422,
+        "pair up",
+    ),
+    (
+        "too many points",
+        "POST",
+        "/api/sessions/{session}/pairs",
+        {"json": {"frame_a": "{a}", "frame_b": "{b}", "points": [[10.0, 10.0]] * 300}},
+        413,
+        "at most",
+    ),
+    ("conic of an unknown pair", "GET", f"/api/pairs/{MISSING}/conic?u=1&v=2", {}, 404, "no pair"),
     ("conic at NaN", "GET", "/api/pairs/{pair}/conic?u=nan&v=2", {}, 422, "finite"),
     ("conic at infinity", "GET", "/api/pairs/{pair}/conic?u=inf&v=2", {}, 422, "finite"),
     ("conic without v", "GET", "/api/pairs/{pair}/conic?u=3", {}, 422, "v"),
     ("conic of a text pixel", "GET", "/api/pairs/{pair}/conic?u=abc&v=2", {}, 422, "u"),
     ("conic outside the image", "GET", "/api/pairs/{pair}/conic?u=-5&v=2", {}, 422, "outside"),
-    ("conic outside the mirror", "GET", "/api/pairs/{pair}/conic?u=2&v=2", {}, 422,
-     "not imaged"),
-    ("conic from an unknown image", "GET", "/api/pairs/{pair}/conic?u=500&v=300&source=c", {},
-     422, "source"),
-    ("upload that is not a PNG", "POST", "/api/sessions/{session}/frames?camera_id=x",
-     {"content": b"GIF89a not at all", "headers": {"Content-Type": "image/png"}}, 422,
-     "not a readable png"),
-    ("upload of a truncated PNG", "POST", "/api/sessions/{session}/frames?camera_id=x",
-     {"content": png_bytes(256, 7)[:300], "headers": {"Content-Type": "image/png"}}, 422,
-     "png"),
-    ("upload of a tiny image", "POST", "/api/sessions/{session}/frames?camera_id=x",
-     {"content": png_bytes(8), "headers": {"Content-Type": "image/png"}}, 422, "16 px"),
-    ("upload without a camera", "POST", "/api/sessions/{session}/frames",
-     {"content": png_bytes(64), "headers": {"Content-Type": "image/png"}}, 422, "camera_id"),
-    ("calibration with a 2x2 K", "PUT", "/api/calibration",
-     {"json": {"camera_id": "x", "model": {"model": "parabolic", "mirror_params": [20.0],
-                                            "K": [[1, 0], [0, 1]]}}}, 422, "K"),
-    ("calibration of an unknown model", "PUT", "/api/calibration",
-     {"json": {"model": {"model": "fisheye", "mirror_params": [1.0],
-                         "K": [[1, 0, 0], [0, 1, 0], [0, 0, 1]]}}}, 422, "model"),
-    ("calibration with a negative mirror", "PUT", "/api/calibration",
-     {"json": {"camera_id": "x", "model": {"model": "hyperbolic", "mirror_params": [-1.0, 2.0],
-                                            "K": [[900, 0, 512], [0, 900, 512], [0, 0, 1]]}}},
-     422, "must be a finite number > 0"),
-    ("calibration with too few parameters", "PUT", "/api/calibration",
-     {"json": {"camera_id": "x", "model": {"model": "hyperbolic", "mirror_params": [1.0],
-                                            "K": [[900, 0, 512], [0, 900, 512], [0, 0, 1]]}}},
-     422, "mirror_params"),
-    ("calibration of an unknown camera", "GET", "/api/calibration?camera_id=nobody", {}, 404,
-     "no calibration"),
+    ("conic outside the mirror", "GET", "/api/pairs/{pair}/conic?u=2&v=2", {}, 422, "not imaged"),
+    (
+        "conic from an unknown image",
+        "GET",
+        "/api/pairs/{pair}/conic?u=500&v=300&source=c",
+        {},
+        422,
+        "source",
+    ),
+    (
+        "upload that is not a PNG",
+        "POST",
+        "/api/sessions/{session}/frames?camera_id=x",
+        {"content": b"GIF89a not at all", "headers": {"Content-Type": "image/png"}},
+        422,
+        "not a readable png",
+    ),
+    (
+        "upload of a truncated PNG",
+        "POST",
+        "/api/sessions/{session}/frames?camera_id=x",
+        {"content": png_bytes(256, 7)[:300], "headers": {"Content-Type": "image/png"}},
+        422,
+        "png",
+    ),
+    (
+        "upload of a tiny image",
+        "POST",
+        "/api/sessions/{session}/frames?camera_id=x",
+        {"content": png_bytes(8), "headers": {"Content-Type": "image/png"}},
+        422,
+        "16 px",
+    ),
+    (
+        "upload without a camera",
+        "POST",
+        "/api/sessions/{session}/frames",
+        {"content": png_bytes(64), "headers": {"Content-Type": "image/png"}},
+        422,
+        "camera_id",
+    ),
+    (
+        "calibration with a 2x2 K",
+        "PUT",
+        "/api/calibration",
+        {
+            "json": {
+                "camera_id": "x",
+                "model": {"model": "parabolic", "mirror_params": [20.0], "K": [[1, 0], [0, 1]]},
+            }
+        },
+        422,
+        "K",
+    ),
+    (
+        "calibration of an unknown model",
+        "PUT",
+        "/api/calibration",
+        {
+            "json": {
+                "model": {
+                    "model": "fisheye",
+                    "mirror_params": [1.0],
+                    "K": [[1, 0, 0], [0, 1, 0], [0, 0, 1]],
+                }
+            }
+        },
+        422,
+        "model",
+    ),
+    (
+        "calibration with a negative mirror",
+        "PUT",
+        "/api/calibration",
+        {
+            "json": {
+                "camera_id": "x",
+                "model": {
+                    "model": "hyperbolic",
+                    "mirror_params": [-1.0, 2.0],
+                    "K": [[900, 0, 512], [0, 900, 512], [0, 0, 1]],
+                },
+            }
+        },
+        422,
+        "must be a finite number > 0",
+    ),
+    (
+        "calibration with too few parameters",
+        "PUT",
+        "/api/calibration",
+        {
+            "json": {
+                "camera_id": "x",
+                "model": {
+                    "model": "hyperbolic",
+                    "mirror_params": [1.0],
+                    "K": [[900, 0, 512], [0, 900, 512], [0, 0, 1]],
+                },
+            }
+        },
+        422,
+        "mirror_params",
+    ),
+    (
+        "calibration of an unknown camera",
+        "GET",
+        "/api/calibration?camera_id=nobody",
+        {},
+        404,
+        "no calibration",
+    ),
     ("wrong method", "DELETE", "/api/sessions", {}, 405, "method"),
     ("unknown route", "GET", "/api/nothing", {}, 404, "not found"),
     ("static path escape", "GET", "/static/..%2F..%2Fstore.py", {}, 404, "not found"),
-    ("json body over the limit", "POST", "/api/sessions",
-     {"content": b'{"name": "' + b"x" * (2 << 20) + b'"}', "headers": JSON}, 413, "too large"),
-    ("upload over the limit", "POST", "/api/sessions/{session}/frames?camera_id=x",
-     {"content": b"\0" * ((32 << 20) + 1), "headers": {"Content-Type": "image/png"}}, 413,
-     "too large"),
+    (
+        "json body over the limit",
+        "POST",
+        "/api/sessions",
+        {"content": b'{"name": "' + b"x" * (2 << 20) + b'"}', "headers": JSON},
+        413,
+        "too large",
+    ),
+    (
+        "upload over the limit",
+        "POST",
+        "/api/sessions/{session}/frames?camera_id=x",
+        {"content": b"\0" * ((32 << 20) + 1), "headers": {"Content-Type": "image/png"}},
+        413,
+        "too large",
+    ),
 ]
 
 
@@ -160,10 +366,12 @@ def _fill(value, ids):
     return value
 
 
-@pytest.mark.parametrize("name,method,path,options,status,words", CASES,
-                         ids=[case[0] for case in CASES])
-def test_bad_input_gets_a_4xx_with_a_message(client, ids, name, method, path, options, status,
-                                             words):
+@pytest.mark.parametrize(
+    "name,method,path,options,status,words", CASES, ids=[case[0] for case in CASES]
+)
+def test_bad_input_gets_a_4xx_with_a_message(
+    client, ids, name, method, path, options, status, words
+):
     answer = client.request(method, _fill(path, ids), **_fill(options, ids))
     assert answer.status_code == status, f"{name}: {answer.status_code} {answer.text[:300]}"
     detail = answer.json()["detail"]
@@ -184,10 +392,14 @@ def test_a_lying_content_length_is_caught_while_reading(server):
 
 
 def test_conic_of_a_pair_that_is_not_done_is_a_conflict(client, ids):
-    created = client.post(f"/api/sessions/{ids['session']}/pairs",
-                          json={"frame_a": ids["a"], "frame_b": ids["b"],
-                                "matches": {"u_a": [[500.0, 300.0]] * 3,
-                                            "u_b": [[501.0, 300.0]] * 3}})
+    created = client.post(
+        f"/api/sessions/{ids['session']}/pairs",
+        json={
+            "frame_a": ids["a"],
+            "frame_b": ids["b"],
+            "matches": {"u_a": [[500.0, 300.0]] * 3, "u_b": [[501.0, 300.0]] * 3},
+        },
+    )
     assert created.status_code == 202, created.text
     from service_harness import wait_job
 

@@ -38,8 +38,9 @@ def test_pattern_lies_on_its_elevations_and_azimuths(client):
         assert np.max(np.abs(error)) < ROUND_TRIP_DEG
     rim = view["model_rim"]
     assert np.allclose(rim["center"], [511.5, 511.5], atol=1e-6)
-    assert math.isclose(rim["radius"], np.hypot(*np.subtract(pattern["rim"][0], rim["center"])),
-                        rel_tol=1e-9)
+    assert math.isclose(
+        rim["radius"], np.hypot(*np.subtract(pattern["rim"][0], rim["center"])), rel_tol=1e-9
+    )
 
 
 def test_live_rim_fit_when_calib_has_one(client):

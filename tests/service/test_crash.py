@@ -33,8 +33,8 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from crash_writer import frame_pixels, pair_result  # noqa: E402
 
-KILLS = 16                      # rounds of the store loop, ~0.5 s each
-KILL_AFTER_S = (0.0, 0.3)       # the loop commits a frame every ~10-30 ms: many states hit
+KILLS = 16  # rounds of the store loop, ~0.5 s each
+KILL_AFTER_S = (0.0, 0.3)  # the loop commits a frame every ~10-30 ms: many states hit
 SEED = 20250705
 
 
@@ -57,22 +57,25 @@ def _check_store(data_dir: Path, frames: dict[str, int], pairs: dict[str, int]) 
             assert pair["state"] == "done" and pair["result"] == pair_result(index)
         with store._lock:  # no row without its data: every done pair has a result
             bad = store._db.execute(
-                "SELECT COUNT(*) FROM pairs WHERE state='done' AND result_json IS NULL").fetchone()
+                "SELECT COUNT(*) FROM pairs WHERE state='done' AND result_json IS NULL"
+            ).fetchone()
         assert bad[0] == 0
         return recovered
     finally:
         store.close()
 
 
-def _kill_round(data_dir: Path, first: int, target: str, rng: random.Random,
-                frames: dict, pairs: dict) -> None:
+def _kill_round(
+    data_dir: Path, first: int, target: str, rng: random.Random, frames: dict, pairs: dict
+) -> None:
     """Start the writer, kill -9 it (at a random moment, or inside the window ``target``),
     and record what it acknowledged."""
     arguments = [sys.executable, str(HERE / "crash_writer.py"), str(data_dir), str(first)]
     if target != "random":
         arguments += [target, str(rng.randrange(3))]  # not always the first frame's window
-    victim = subprocess.Popen(arguments, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                              text=True, env=_env())
+    victim = subprocess.Popen(
+        arguments, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env()
+    )
     lines = []
     assert victim.stdout.readline().strip() == "ready", victim.stderr.read()
     if target == "random":
@@ -114,10 +117,24 @@ def test_store_survives_kill_9_at_random_moments(tmp_path):
 
 def _start_service(data_dir: Path) -> tuple[subprocess.Popen, str]:
     process = subprocess.Popen(
-        [sys.executable, "-m", "omnipolar.service", "--port", "0", "--data", str(data_dir),
-         "--camera", TEST_CAMERA_URI,
-         "--log-level", "warning"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env())
+        [
+            sys.executable,
+            "-m",
+            "omnipolar.service",
+            "--port",
+            "0",
+            "--data",
+            str(data_dir),
+            "--camera",
+            TEST_CAMERA_URI,
+            "--log-level",
+            "warning",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=_env(),
+    )
     url = process.stdout.readline().strip()
     assert url.startswith("http://127.0.0.1:"), process.stderr.read()
     return process, url.rstrip("/")
@@ -132,8 +149,9 @@ def test_service_killed_mid_capture_keeps_every_acknowledged_frame(tmp_path):
         def capture_forever() -> None:
             try:
                 while True:
-                    answer = client.post(f"/api/sessions/{session['id']}/capture",
-                                         json={"role": "A"})
+                    answer = client.post(
+                        f"/api/sessions/{session['id']}/capture", json={"role": "A"}
+                    )
                     if answer.status_code == 201:
                         acknowledged.append(answer.json()["id"])
             except httpx.HTTPError:

@@ -8,7 +8,7 @@ import numpy as np
 from PIL import Image
 
 FRAMES_READ = 3
-STREAM_WIDTH_PX = 512   # Settings.stream_width_px default: a 1024 px frame at half scale
+STREAM_WIDTH_PX = 512  # Settings.stream_width_px default: a 1024 px frame at half scale
 
 
 def read_parts(stream, count: int) -> list[bytes]:
@@ -25,8 +25,8 @@ def read_parts(stream, count: int) -> list[bytes]:
             start = head_end + 4
             if len(buffer) < start + length + 2:
                 break
-            parts.append(buffer[start:start + length])
-            buffer = buffer[start + length + 2:]
+            parts.append(buffer[start : start + length])
+            buffer = buffer[start + length + 2 :]
             if len(parts) == count:
                 return parts
     return parts
@@ -43,6 +43,7 @@ def test_stream_sends_fresh_jpeg_frames_with_the_rim(server):
     assert frames[0].shape == (STREAM_WIDTH_PX, STREAM_WIDTH_PX, 3)
     # The sim adds noise to every frame: consecutive parts are new exposures, not one repeated.
     assert np.abs(frames[0] - frames[-1]).mean() > 0.5
+
     # Along the rim the pixels are coloured: the calibration's rim in green, and over it, when
     # omnipolar.calib can fit the rim, the fitted one in magenta (they coincide on the sim).
     # On a circle 10 % inside they are grey (R = G = B) up to JPEG's chroma blur, which also
@@ -55,6 +56,7 @@ def test_stream_sends_fresh_jpeg_frames_with_the_rim(server):
     centre = np.array([STREAM_WIDTH_PX / 2 - 0.25] * 2)
     assert chroma(rim) > 30, chroma(rim)
     assert chroma(centre + 0.9 * (rim - centre)) < 8
+
 
 def test_snapshot_is_one_jpeg(server):
     with server.client() as c:

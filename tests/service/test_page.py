@@ -52,16 +52,17 @@ def test_capture_compute_and_click_draws_the_conic(server, browser, tmp_path):
     page.click("#move")
     wait_js(page, "!document.getElementById('move').disabled", timeout_ms=20000)
     page.click("#capture-a")
-    wait_js(page, "document.getElementById('image-a').naturalWidth === 1024",
-                           timeout_ms=20000)
+    wait_js(page, "document.getElementById('image-a').naturalWidth === 1024", timeout_ms=20000)
     page.fill("#rail-mm", "120")
     page.fill("#turntable-deg", "20")
     page.click("#move")
-    wait_js(page, "document.getElementById('rig-position').textContent"
-                           ".includes('rail_mm = 120.00')", timeout_ms=20000)
+    wait_js(
+        page,
+        "document.getElementById('rig-position').textContent.includes('rail_mm = 120.00')",
+        timeout_ms=20000,
+    )
     page.click("#capture-b")
-    wait_js(page, "document.getElementById('image-b').naturalWidth === 1024",
-                           timeout_ms=20000)
+    wait_js(page, "document.getElementById('image-b').naturalWidth === 1024", timeout_ms=20000)
     page.click("#compute")
     page.wait_for_selector("body[data-pair-id]", timeout=PAIR_TIMEOUT_S * 1000)
     pair_id = page.get_attribute("body", "data-pair-id")
@@ -75,8 +76,9 @@ def test_capture_compute_and_click_draws_the_conic(server, browser, tmp_path):
     k = int(np.flatnonzero(result["inliers"])[len(result["u_a"]) // 4 % sum(result["inliers"])])
     u, v = result["u_a"][k]
     box = page.locator("#overlay-a").bounding_box()
-    page.mouse.click(box["x"] + (u + 0.5) * box["width"] / 1024,
-                     box["y"] + (v + 0.5) * box["height"] / 1024)
+    page.mouse.click(
+        box["x"] + (u + 0.5) * box["width"] / 1024, box["y"] + (v + 0.5) * box["height"] / 1024
+    )
     page.wait_for_selector("#conic-b", timeout=10000)
 
     path = page.locator("#conic-b")
@@ -86,11 +88,15 @@ def test_capture_compute_and_click_draws_the_conic(server, browser, tmp_path):
     clicked = np.array([float(x) for x in path.get_attribute("data-source").split(",")])
     assert np.hypot(*(clicked - (u, v))) < 2.0  # screen -> pixel mapping good to ~1 px
     d = path.get_attribute("d")
-    points = np.array([[float(x) for x in p.split(",")] for p in
-                       d.replace("M", " ").replace("L", " ").split()])
+    points = np.array(
+        [[float(x) for x in p.split(",")] for p in d.replace("M", " ").replace("L", " ").split()]
+    )
     with server.client() as c:
-        conic = np.array(c.get(f"/api/pairs/{pair_id}/conic",
-                               params={"u": clicked[0], "v": clicked[1]}).json()["conic"])
+        conic = np.array(
+            c.get(f"/api/pairs/{pair_id}/conic", params={"u": clicked[0], "v": clicked[1]}).json()[
+                "conic"
+            ]
+        )
     assert np.max(np.abs(op.conic_distance(conic, points))) < 0.05  # 2-decimal path coords
     gap = np.min(np.hypot(*(points - np.array(result["u_b"][k])).T))
     assert gap < 10.0, gap  # the arc passes by u_b (sampled every few px)

@@ -38,9 +38,23 @@ def test_a_short_token_is_refused():
 def test_serve_refuses_to_start_off_loopback_without_a_token(tmp_path):
     env = {k: v for k, v in os.environ.items() if k != "OMNIPOLAR_TOKEN"}
     env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p)
-    done = subprocess.run([sys.executable, "-m", "omnipolar.service", "--host", "0.0.0.0",
-                           "--port", "0", "--data", str(tmp_path)],
-                          capture_output=True, text=True, timeout=60, env=env)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "omnipolar.service",
+            "--host",
+            "0.0.0.0",
+            "--port",
+            "0",
+            "--data",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=env,
+    )
     assert done.returncode == 2
     assert "not a loopback address" in done.stderr and "token" in done.stderr
     assert not (tmp_path / "omnipolar.sqlite3").exists()  # refused before anything opened
@@ -55,13 +69,24 @@ def guarded(tmp_path_factory):
     running.stop()
 
 
-WRITES = [("POST", "/api/sessions", {"name": "x"}),
-          ("POST", "/api/rig/move", {"rail_mm": 10.0}),
-          ("POST", "/api/rig/home", None),
-          ("POST", "/api/rig/stop", None),
-          ("PUT", "/api/calibration", {"camera_id": "x", "model": {
-              "model": "parabolic", "mirror_params": [20.0],
-              "K": [[9, 0, 5], [0, 9, 5], [0, 0, 1]]}})]
+WRITES = [
+    ("POST", "/api/sessions", {"name": "x"}),
+    ("POST", "/api/rig/move", {"rail_mm": 10.0}),
+    ("POST", "/api/rig/home", None),
+    ("POST", "/api/rig/stop", None),
+    (
+        "PUT",
+        "/api/calibration",
+        {
+            "camera_id": "x",
+            "model": {
+                "model": "parabolic",
+                "mirror_params": [20.0],
+                "K": [[9, 0, 5], [0, 9, 5], [0, 0, 1]],
+            },
+        },
+    ),
+]
 
 
 @pytest.mark.parametrize("method,path,body", WRITES, ids=[f"{m} {p}" for m, p, _ in WRITES])
@@ -69,8 +94,9 @@ def test_every_write_needs_the_token(guarded, method, path, body):
     with guarded.client() as c:
         before = c.get("/api/rig").json()
         missing = c.request(method, path, json=body)
-        wrong = c.request(method, path, json=body,
-                          headers={"Authorization": "Bearer " + "x" * len(TOKEN)})
+        wrong = c.request(
+            method, path, json=body, headers={"Authorization": "Bearer " + "x" * len(TOKEN)}
+        )
         assert missing.status_code == 401 and "Bearer" in missing.json()["detail"]
         assert wrong.status_code == 401 and "not the service's" in wrong.json()["detail"]
         assert c.get("/api/rig").json() == before  # nothing moved
@@ -89,10 +115,20 @@ def test_capture_and_pairs_need_the_token(guarded):
     with guarded.client() as c:
         session = c.post("/api/sessions", json={"name": "s"}, headers=auth).json()["id"]
         assert c.post(f"/api/sessions/{session}/capture", json={}).status_code == 401
-        assert c.post(f"/api/sessions/{session}/frames?camera_id=x", content=b"x",
-                      headers={"Content-Type": "image/png"}).status_code == 401
-        assert c.post(f"/api/sessions/{session}/pairs",
-                      json={"frame_a": "0" * 32, "frame_b": "1" * 32}).status_code == 401
+        assert (
+            c.post(
+                f"/api/sessions/{session}/frames?camera_id=x",
+                content=b"x",
+                headers={"Content-Type": "image/png"},
+            ).status_code
+            == 401
+        )
+        assert (
+            c.post(
+                f"/api/sessions/{session}/pairs", json={"frame_a": "0" * 32, "frame_b": "1" * 32}
+            ).status_code
+            == 401
+        )
         assert c.post(f"/api/sessions/{session}/capture", json={}, headers=auth).status_code == 201
 
 
@@ -124,10 +160,25 @@ def test_the_page_loads_nothing_from_elsewhere(server):
 
 def test_serve_binds_loopback_by_default_and_stops_cleanly(tmp_path):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
-    process = subprocess.Popen([sys.executable, "-m", "omnipolar.service", "--port", "0",
-                                "--data", str(tmp_path), "--camera", TEST_CAMERA_URI,
-                                "--log-level", "warning"],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "omnipolar.service",
+            "--port",
+            "0",
+            "--data",
+            str(tmp_path),
+            "--camera",
+            TEST_CAMERA_URI,
+            "--log-level",
+            "warning",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     try:
         url = process.stdout.readline().strip()
         assert url.startswith("http://127.0.0.1:") and url.endswith("/"), process.stderr.read()

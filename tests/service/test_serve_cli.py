@@ -10,8 +10,21 @@ from omnipolar.service import cli
 def test_register_adds_serve_with_its_options(tmp_path):
     parser = argparse.ArgumentParser(prog="omnipolar")
     cli.register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(["serve", "--port", "0", "--data", str(tmp_path), "--camera",
-                              "sim://", "--rig", "/dev/ttyUSB0", "--token", "t" * 16])
+    args = parser.parse_args(
+        [
+            "serve",
+            "--port",
+            "0",
+            "--data",
+            str(tmp_path),
+            "--camera",
+            "sim://",
+            "--rig",
+            "/dev/ttyUSB0",
+            "--token",
+            "t" * 16,
+        ]
+    )
     assert args.run is cli.run and args.func is cli.run
     assert (args.host, args.port, args.data) == ("127.0.0.1", 0, str(tmp_path))
     assert (args.camera, args.rig, args.token) == ("sim://", "/dev/ttyUSB0", "t" * 16)
@@ -42,8 +55,14 @@ def test_the_page_ships_inside_the_package():
     """The wheel maps service/ to omnipolar/service: its static/ folder must come along."""
     import omnipolar.service.app as app
 
-    for name in ("index.html", "app.js", "common.js", "style.css", "calibration.html",
-                 "calibration.js"):
+    for name in (
+        "index.html",
+        "app.js",
+        "common.js",
+        "style.css",
+        "calibration.html",
+        "calibration.js",
+    ):
         assert (app.STATIC_DIR / name).is_file(), app.STATIC_DIR / name
 
 

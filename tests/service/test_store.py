@@ -22,8 +22,16 @@ def test_frame_round_trip_is_lossless_and_recorded(tmp_path):
     store = Store(tmp_path)
     session = store.create_session("s")
     image = gradient(48, 64, seed=1)
-    frame = store.add_frame(session["id"], image, role="A", camera_id="cam", calibration_id=None,
-                            position={"rail_mm": 1.5}, timestamp_ns=7, source="capture")
+    frame = store.add_frame(
+        session["id"],
+        image,
+        role="A",
+        camera_id="cam",
+        calibration_id=None,
+        position={"rail_mm": 1.5},
+        timestamp_ns=7,
+        source="capture",
+    )
     assert valid_id(frame["id"])
     assert (frame["width"], frame["height"]) == (64, 48)
     np.testing.assert_array_equal(store.frame_image(frame["id"]), image)
@@ -43,10 +51,26 @@ def test_journal_is_wal_and_sync_full(tmp_path):
 def test_recover_removes_temp_and_orphan_files_and_fails_running_pairs(tmp_path):
     store = Store(tmp_path)
     session = store.create_session("s")
-    kept = store.add_frame(session["id"], gradient(32, 32, 2), role="A", camera_id="c",
-                           calibration_id=None, position=None, timestamp_ns=None, source="upload")
-    other = store.add_frame(session["id"], gradient(32, 32, 3), role="B", camera_id="c",
-                            calibration_id=None, position=None, timestamp_ns=None, source="upload")
+    kept = store.add_frame(
+        session["id"],
+        gradient(32, 32, 2),
+        role="A",
+        camera_id="c",
+        calibration_id=None,
+        position=None,
+        timestamp_ns=None,
+        source="upload",
+    )
+    other = store.add_frame(
+        session["id"],
+        gradient(32, 32, 3),
+        role="B",
+        camera_id="c",
+        calibration_id=None,
+        position=None,
+        timestamp_ns=None,
+        source="upload",
+    )
     pair = store.create_pair(session["id"], kept["id"], other["id"], {})
     store.set_pair_state(pair["id"], "running")
     store.close()
@@ -59,7 +83,8 @@ def test_recover_removes_temp_and_orphan_files_and_fails_running_pairs(tmp_path)
     store = Store(tmp_path)
     assert store.recovered == {"temp_files": 1, "orphan_files": 1, "interrupted_pairs": 1}
     assert sorted(p.name for p in (tmp_path / "frames").iterdir()) == sorted(
-        f"{f['id']}.png" for f in (kept, other))
+        f"{f['id']}.png" for f in (kept, other)
+    )
     assert store.get_pair(pair["id"])["state"] == "failed"
     assert "interrupted" in store.get_pair(pair["id"])["error"]
     assert store.verify() == []
@@ -69,8 +94,16 @@ def test_recover_removes_temp_and_orphan_files_and_fails_running_pairs(tmp_path)
 def test_verify_reports_a_damaged_file(tmp_path):
     store = Store(tmp_path)
     session = store.create_session("s")
-    frame = store.add_frame(session["id"], gradient(32, 32, 4), role="", camera_id="c",
-                            calibration_id=None, position=None, timestamp_ns=None, source="upload")
+    frame = store.add_frame(
+        session["id"],
+        gradient(32, 32, 4),
+        role="",
+        camera_id="c",
+        calibration_id=None,
+        position=None,
+        timestamp_ns=None,
+        source="upload",
+    )
     path = store.frame_path(frame["id"])
     data = bytearray(path.read_bytes())
     data[-20] ^= 0xFF
@@ -102,9 +135,19 @@ def test_frame_paths_come_from_ids_only(tmp_path, bad):
 def test_results_refuse_nan(tmp_path):
     store = Store(tmp_path)
     session = store.create_session("s")
-    frames = [store.add_frame(session["id"], gradient(16, 16, k), role="", camera_id="c",
-                              calibration_id=None, position=None, timestamp_ns=None,
-                              source="upload") for k in (5, 6)]
+    frames = [
+        store.add_frame(
+            session["id"],
+            gradient(16, 16, k),
+            role="",
+            camera_id="c",
+            calibration_id=None,
+            position=None,
+            timestamp_ns=None,
+            source="upload",
+        )
+        for k in (5, 6)
+    ]
     pair = store.create_pair(session["id"], frames[0]["id"], frames[1]["id"], {})
     with pytest.raises(ValueError):
         store.set_pair_state(pair["id"], "done", result={"E": float("nan")})

@@ -67,15 +67,24 @@ int main(int argc, char** argv) {
     if (arg == "--help" || arg == "-h") Usage("help");
     if (i + 1 >= argc) Usage("missing value after " + arg);
     const std::string v = argv[++i];
-    if (arg == "--uri") o.uri = v;
-    else if (arg == "--seconds") o.seconds = std::atof(v.c_str());
-    else if (arg == "--fps") o.fps = std::atof(v.c_str());
-    else if (arg == "--width") o.width = std::atoi(v.c_str());
-    else if (arg == "--height") o.height = std::atoi(v.c_str());
-    else if (arg == "--format") o.format = v;
-    else if (arg == "--buffers") o.buffers = std::atoi(v.c_str());
-    else if (arg == "--warmup") o.warmup_s = std::atof(v.c_str());
-    else Usage("unknown argument " + arg);
+    if (arg == "--uri")
+      o.uri = v;
+    else if (arg == "--seconds")
+      o.seconds = std::atof(v.c_str());
+    else if (arg == "--fps")
+      o.fps = std::atof(v.c_str());
+    else if (arg == "--width")
+      o.width = std::atoi(v.c_str());
+    else if (arg == "--height")
+      o.height = std::atoi(v.c_str());
+    else if (arg == "--format")
+      o.format = v;
+    else if (arg == "--buffers")
+      o.buffers = std::atoi(v.c_str());
+    else if (arg == "--warmup")
+      o.warmup_s = std::atof(v.c_str());
+    else
+      Usage("unknown argument " + arg);
   }
   if (!(o.seconds > 0.0)) Usage("--seconds must be > 0");
   const std::optional<PixelFormat> format = ParsePixelFormat(o.format);

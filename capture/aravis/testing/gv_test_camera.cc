@@ -161,11 +161,16 @@ struct FillContext {
 
 std::optional<PixelFormat> OurFormat(ArvPixelFormat f) {
   switch (f) {
-    case ARV_PIXEL_FORMAT_MONO_8: return PixelFormat::kMono8;
-    case ARV_PIXEL_FORMAT_MONO_16: return PixelFormat::kMono16;
-    case ARV_PIXEL_FORMAT_RGB_8_PACKED: return PixelFormat::kRGB8;
-    case ARV_PIXEL_FORMAT_BAYER_RG_8: return PixelFormat::kBayerRG8;
-    default: return std::nullopt;
+    case ARV_PIXEL_FORMAT_MONO_8:
+      return PixelFormat::kMono8;
+    case ARV_PIXEL_FORMAT_MONO_16:
+      return PixelFormat::kMono16;
+    case ARV_PIXEL_FORMAT_RGB_8_PACKED:
+      return PixelFormat::kRGB8;
+    case ARV_PIXEL_FORMAT_BAYER_RG_8:
+      return PixelFormat::kBayerRG8;
+    default:
+      return std::nullopt;
   }
 }
 

@@ -42,8 +42,8 @@ TEST_P(TestPatternTest, ARegionIsACropOfTheFullFrame) {
 
 TEST_P(TestPatternTest, EveryFormatFillsItsBytes) {
   TestPattern p(GetParam(), 64, 64);
-  for (PixelFormat f : {PixelFormat::kMono8, PixelFormat::kMono16, PixelFormat::kRGB8,
-                        PixelFormat::kBayerRG8}) {
+  for (PixelFormat f :
+       {PixelFormat::kMono8, PixelFormat::kMono16, PixelFormat::kRGB8, PixelFormat::kBayerRG8}) {
     const std::vector<std::uint8_t> image = p.Render(3, 0, 0, 64, 64, f);
     EXPECT_EQ(image.size(), 64u * 64u * BytesPerPixel(f));
     EXPECT_EQ(image, p.Render(3, 0, 0, 64, 64, f)) << "deterministic";

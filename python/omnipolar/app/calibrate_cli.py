@@ -10,20 +10,20 @@ sidecars, or replay://FOLDER), read through omnipolar.capture's replay backend. 
 the number of INNER corners, columns x rows. Exit status 2 with a message on bad input or when
 no view shows the board.
 
-Also runnable as `python -m omnipolar.calib.cli calibrate ...`.
+Also runnable as `python -m omnipolar calibrate ...`.
 """
 
 from __future__ import annotations
 
 import argparse
 import re
-import sys
 from pathlib import Path
 
 import numpy as np
 
+from omnipolar.cameras import CAMERA_MODELS
+
 _IMAGE_SUFFIXES = {".png", ".pgm", ".ppm", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"}
-_MODELS = ("unified", "hyperbolic", "elliptic", "parabolic")
 
 
 def _natural_key(path: Path):
@@ -41,8 +41,9 @@ def _grey(array: np.ndarray) -> np.ndarray:
 def _folder_images(folder: Path):
     from PIL import Image
 
-    files = sorted((p for p in folder.iterdir() if p.suffix.lower() in _IMAGE_SUFFIXES),
-                   key=_natural_key)
+    files = sorted(
+        (p for p in folder.iterdir() if p.suffix.lower() in _IMAGE_SUFFIXES), key=_natural_key
+    )
     for path in files:
         with Image.open(path) as image:
             yield path.name, _grey(np.asarray(image))
@@ -73,7 +74,7 @@ def _replay_frames(folder: Path):
 def read_views(source: str):
     """(names, grey images) of a folder of images or of a recorded capture."""
     replay = source.startswith("replay://")
-    folder = Path(source[len("replay://"):].split("?")[0] if replay else source)
+    folder = Path(source[len("replay://") :].split("?")[0] if replay else source)
     if not folder.is_dir():
         raise ValueError(f"{source}: not a folder of images or a recording")
     if replay or any(folder.glob("frame_*.json")):
@@ -92,7 +93,8 @@ def _board(text: str) -> tuple[int, int]:
     m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
     if not m or int(m.group(1)) < 3 or int(m.group(2)) < 3:
         raise argparse.ArgumentTypeError(
-            f"--board must be COLSxROWS inner corners, each >= 3 (e.g. 6x8), got {text!r}")
+            f"--board must be COLSxROWS inner corners, each >= 3 (e.g. 6x8), got {text!r}"
+        )
     return int(m.group(1)), int(m.group(2))
 
 
@@ -110,8 +112,9 @@ def board_points(cols: int, rows: int, square_mm: float) -> np.ndarray:
     """(cols * rows, 3) inner corners in row-major order (row r, column c at r * cols + c),
     X = c * square, Y = r * square, Z = 0 (mm): the order detect_corners returns."""
     r, c = np.mgrid[0:rows, 0:cols]
-    return np.column_stack([c.ravel() * square_mm, r.ravel() * square_mm,
-                            np.zeros(rows * cols)]).astype(np.float64)
+    return np.column_stack(
+        [c.ravel() * square_mm, r.ravel() * square_mm, np.zeros(rows * cols)]
+    ).astype(np.float64)
 
 
 # --rim-mask searches the rim's own disc (grown by this fraction of the radius). Not more: a
@@ -122,7 +125,7 @@ _RIM_MASK_GROWTH = 0.0
 
 def rim_disc_mask(shape, center, radius: float) -> np.ndarray:
     """(H, W) uint8, 255 within `radius` px of `center` (u, v)."""
-    v, u = np.mgrid[0:shape[0], 0:shape[1]]
+    v, u = np.mgrid[0 : shape[0], 0 : shape[1]]
     inside = (u - center[0]) ** 2 + (v - center[1]) ** 2 <= radius**2
     return np.ascontiguousarray(inside.astype(np.uint8) * 255)
 
@@ -159,87 +162,139 @@ def run(args) -> int:
         image_points.append(found["corners"])
     detected = [i for i, p in enumerate(image_points) if p is not None]
     if not detected:
-        raise ValueError(f"no view of {len(images)} shows a board of {cols}x{rows} inner corners "
-                         f"(check --board: it counts inner corners, columns x rows)")
+        raise ValueError(
+            f"no view of {len(images)} shows a board of {cols}x{rows} inner corners "
+            f"(check --board: it counts inner corners, columns x rows)"
+        )
 
     height, width = images[0].shape
     board = board_points(cols, rows, args.square_mm)
-    result = calib.calibrate([board] * len(images), image_points, model=args.model,
-                             image_size=(width, height),
-                             distortion=args.distortion, loss=args.loss,
-                             fix_skew=args.export_kalibr is not None)
+    result = calib.calibrate(
+        [board] * len(images),
+        image_points,
+        model=args.model,
+        image_size=(width, height),
+        distortion=args.distortion,
+        loss=args.loss,
+        fix_skew=args.export_kalibr is not None,
+    )
     out = Path(args.out)
-    html_path = write_report(out, result, [board] * len(images), image_points, view_names=names,
-                             rim=rim, image=rim_image, detections=detections,
-                             title=f"omnipolar calibration of {args.source}")
+    html_path = write_report(
+        out,
+        result,
+        [board] * len(images),
+        image_points,
+        view_names=names,
+        rim=rim,
+        image=rim_image,
+        detections=detections,
+        title=f"omnipolar calibration of {args.source}",
+    )
     if args.export_opencv or args.export_kalibr:
         camera = result.camera
         if camera.model != "unified":
             camera = calib.unified_from_mirror(camera)[0]
         if args.export_opencv:
-            calib.write_opencv_omnidir(args.export_opencv, camera, result.distortion,
-                                       (width, height))
+            calib.write_opencv_omnidir(
+                args.export_opencv, camera, result.distortion, (width, height)
+            )
         if args.export_kalibr:
-            calib.write_kalibr_camchain(args.export_kalibr, camera, result.distortion,
-                                        (width, height))
+            calib.write_kalibr_camchain(
+                args.export_kalibr, camera, result.distortion, (width, height)
+            )
 
     used = sum(pose is not None for pose in result.poses)
-    print(f"{args.model}: RMS {result.rms_px:.3f} px over {result.corners_used} corners of "
-          f"{used} of {len(images)} views ({len(images) - len(detected)} without a board, "
-          f"{len(detected) - used} rejected)")
+    print(
+        f"{args.model}: RMS {result.rms_px:.3f} px over {result.corners_used} corners of "
+        f"{used} of {len(images)} views ({len(images) - len(detected)} without a board, "
+        f"{len(detected) - used} rejected)"
+    )
     K = result.camera.K
-    print(f"  K: f = ({K[0, 0]:.2f}, {K[1, 1]:.2f}) px, c = ({K[0, 2]:.2f}, {K[1, 2]:.2f}) px; "
-          f"mirror {[round(float(p), 6) for p in result.camera.mirror_params]}"
-          + (f"; distortion {np.round(result.distortion, 5).tolist()}"
-             if args.distortion != "none" else ""))
+    print(
+        f"  K: f = ({K[0, 0]:.2f}, {K[1, 1]:.2f}) px, c = ({K[0, 2]:.2f}, {K[1, 2]:.2f}) px; "
+        f"mirror {[round(float(p), 6) for p in result.camera.mirror_params]}"
+        + (
+            f"; distortion {np.round(result.distortion, 5).tolist()}"
+            if args.distortion != "none"
+            else ""
+        )
+    )
     for i, reason in result.rejected:
         print(f"  not used {names[i]}: {reason if i in detected else detections[i]['reason']}")
     if rim is not None:
-        print(f"  rim: centre ({rim.center[0]:.2f}, {rim.center[1]:.2f}) px, radius "
-              f"{rim.radius:.2f} px")
+        print(
+            f"  rim: centre ({rim.center[0]:.2f}, {rim.center[1]:.2f}) px, radius "
+            f"{rim.radius:.2f} px"
+        )
     print(f"  report: {html_path}")
     return 0
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "calibrate", help="calibrate from checkerboard views; writes an HTML report",
+        "calibrate",
+        help="calibrate from checkerboard views; writes an HTML report",
         description="Detects the checkerboard's inner corners in every view, fits the mirror "
         "rim, calibrates the camera model and writes report.html, its figures and "
-        "report.json.")
-    p.add_argument("source", metavar="FOLDER_OR_REPLAY",
-                   help="a folder of images, or a recorded capture (folder or replay://FOLDER)")
-    p.add_argument("--board", type=_board, required=True, metavar="COLSxROWS",
-                   help="inner corners of the board, columns x rows (e.g. 6x8)")
-    p.add_argument("--square-mm", type=_positive, required=True, metavar="S",
-                   help="side of a board square (mm)")
-    p.add_argument("--model", choices=_MODELS, default="unified",
-                   help="camera model (default: unified)")
-    p.add_argument("--distortion", choices=("none", "radtan"), default="none",
-                   help="lens distortion to fit: none (default) or radtan (OpenCV's k1, k2, p1, "
-                   "p2; a lens off the mirror's axis needs it)")
-    p.add_argument("--loss", choices=("huber", "cauchy", "squared"), default="huber",
-                   help="robust loss on the corners' pixel residuals (default huber, 1 px); "
-                   "squared is what cv2.omnidir minimises (same RMS on the same corners)")
-    p.add_argument("--out", default="calibration_report", metavar="DIR",
-                   help="report folder (default: ./calibration_report)")
-    p.add_argument("--export-opencv", metavar="FILE.yml",
-                   help="also write the unified equivalent as an OpenCV omnidir YAML")
-    p.add_argument("--export-kalibr", metavar="FILE.yaml",
-                   help="also write a Kalibr camchain (omni model; calibrates without skew)")
-    p.add_argument("--rim-mask", action="store_true",
-                   help="search the board only within the mirror rim (fitted on the first view "
-                   "that shows one): no false boards in the housing")
+        "report.json.",
+    )
+    p.add_argument(
+        "source",
+        metavar="FOLDER_OR_REPLAY",
+        help="a folder of images, or a recorded capture (folder or replay://FOLDER)",
+    )
+    p.add_argument(
+        "--board",
+        type=_board,
+        required=True,
+        metavar="COLSxROWS",
+        help="inner corners of the board, columns x rows (e.g. 6x8)",
+    )
+    p.add_argument(
+        "--square-mm",
+        type=_positive,
+        required=True,
+        metavar="S",
+        help="side of a board square (mm)",
+    )
+    p.add_argument(
+        "--model", choices=CAMERA_MODELS, default="unified", help="camera model (default: unified)"
+    )
+    p.add_argument(
+        "--distortion",
+        choices=("none", "radtan"),
+        default="none",
+        help="lens distortion to fit: none (default) or radtan (OpenCV's k1, k2, p1, "
+        "p2; a lens off the mirror's axis needs it)",
+    )
+    p.add_argument(
+        "--loss",
+        choices=("huber", "cauchy", "squared"),
+        default="huber",
+        help="robust loss on the corners' pixel residuals (default huber, 1 px); "
+        "squared is what cv2.omnidir minimises (same RMS on the same corners)",
+    )
+    p.add_argument(
+        "--out",
+        default="calibration_report",
+        metavar="DIR",
+        help="report folder (default: ./calibration_report)",
+    )
+    p.add_argument(
+        "--export-opencv",
+        metavar="FILE.yml",
+        help="also write the unified equivalent as an OpenCV omnidir YAML",
+    )
+    p.add_argument(
+        "--export-kalibr",
+        metavar="FILE.yaml",
+        help="also write a Kalibr camchain (omni model; calibrates without skew)",
+    )
+    p.add_argument(
+        "--rim-mask",
+        action="store_true",
+        help="search the board only within the mirror rim (fitted on the first view "
+        "that shows one): no false boards in the housing",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=run)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m omnipolar.calib.cli calibrate ...``: the same as ``omnipolar calibrate``."""
-    from omnipolar.cli import main as omnipolar_main
-
-    return omnipolar_main(sys.argv[1:] if argv is None else argv)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

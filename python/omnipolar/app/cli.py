@@ -1,9 +1,20 @@
-"""The `omnipolar` command: one sub-command per job of the appliance."""
+"""The `omnipolar` command: one sub-command per job of the appliance.
+
+This is the composition root (docs/design.md §1): the one module that gathers the commands of
+the application, the rig and the service. Every sub-command reports failure the same way: its
+``run`` raises ``ValueError`` (bad input) or ``OSError`` (a device, a file, the network; the rig's
+and the capture's errors are ``OSError``s), and ``main`` prints ``omnipolar COMMAND: error: ...``
+and exits with 2; Ctrl-C exits with 130.
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
+
+from omnipolar.app import calibrate_cli, capture_cli, demo, session
+from omnipolar.rig import cli as rig_cli
+from omnipolar.service import cli as service_cli
 
 
 def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
@@ -14,27 +25,12 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
         epilog="Run 'omnipolar COMMAND --help' for the options of one command.",
     )
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-
-    from omnipolar import capture_cli, demo, session
-
     session.register(commands)
     demo.register(commands)
     capture_cli.register(commands)
-    from omnipolar.calib import cli as calib_cli
-
-    calib_cli.register(commands)
-    try:
-        from omnipolar.rig import cli as rig_cli
-    except ImportError:  # the rig layer needs pyserial
-        rig_cli = None
-    if rig_cli is not None:
-        rig_cli.register(commands, argv)
-    try:
-        from omnipolar.service import cli as service_cli
-    except ImportError:  # the service needs FastAPI and uvicorn
-        service_cli = None
-    if service_cli is not None:
-        service_cli.register(commands)
+    calibrate_cli.register(commands)
+    rig_cli.register(commands, argv)
+    service_cli.register(commands)
     return parser
 
 
@@ -43,9 +39,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.run(args) or 0)
     except (ValueError, OSError) as error:
-        print(f"omnipolar {args.command}: {error}", file=sys.stderr)
+        print(f"omnipolar {args.command}: error: {error}", file=sys.stderr)
         return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    except KeyboardInterrupt:
+        print(f"omnipolar {args.command}: interrupted", file=sys.stderr)
+        return 130

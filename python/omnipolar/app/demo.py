@@ -17,14 +17,10 @@ from pathlib import Path
 import numpy as np
 
 import omnipolar as op
+from omnipolar.cameras import paper_camera
+from omnipolar.metrics import angle_deg, rotation_error_deg
 
 IMAGE_SIZE_PX = 1024
-
-
-def paper_camera() -> op.HyperbolicCamera:
-    """The paper's mirror; f chosen so that the 30 mm rim fills the 1024 px frame."""
-    K = np.array([[1300.0, 0.0, 511.5], [0.0, 1300.0, 511.5], [0.0, 0.0, 1.0]])
-    return op.HyperbolicCamera(a=28.1, b=23.4, K=K, rim_radius=30.0)
 
 
 def rig_motion(rail_mm: float, turntable_deg: float) -> tuple[np.ndarray, np.ndarray]:
@@ -35,16 +31,6 @@ def rig_motion(rail_mm: float, turntable_deg: float) -> tuple[np.ndarray, np.nda
     return camera2_in_1.T, np.array([rail_mm, 0.0, 0.0])
 
 
-def angle_deg(a: np.ndarray, b: np.ndarray) -> float:
-    cosine = np.dot(a, b) / (np.linalg.norm(a) * np.linalg.norm(b))
-    return math.degrees(math.acos(min(1.0, max(-1.0, cosine))))
-
-
-def rotation_error_deg(R_est: np.ndarray, R_true: np.ndarray) -> float:
-    cosine = (np.trace(R_est.T @ R_true) - 1.0) / 2.0
-    return math.degrees(math.acos(min(1.0, max(-1.0, cosine))))
-
-
 def spread_indices(u: np.ndarray, centre: np.ndarray, count: int) -> list[int]:
     """`count` points spread in azimuth around the image centre."""
     azimuth = np.arctan2(u[:, 1] - centre[1], u[:, 0] - centre[0])
@@ -52,8 +38,9 @@ def spread_indices(u: np.ndarray, centre: np.ndarray, count: int) -> list[int]:
     return [int(order[k * len(order) // count]) for k in range(count)]
 
 
-def run_demo(out_dir: Path, seed: int, noise_px: float, num_points: int,
-             rail_mm: float, turntable_deg: float) -> dict:
+def run_demo(
+    out_dir: Path, seed: int, noise_px: float, num_points: int, rail_mm: float, turntable_deg: float
+) -> dict:
     cam = paper_camera()
     R, t = rig_motion(rail_mm, turntable_deg)
     scene = op.synthetic_scene(cam, cam, R, t, num_points=num_points, noise_px=noise_px, seed=seed)
@@ -73,24 +60,31 @@ def run_demo(out_dir: Path, seed: int, noise_px: float, num_points: int,
     e1, e2 = op.epipoles(E, cam, cam)
     points = []
     for k, i in enumerate(chosen):
-        points.append({
-            "u1_px": u1[i].tolist(),
-            "u2_px": u2[i].tolist(),
-            "conic": conics[k].tolist(),
-            "kind": op.conic_kind(conics[k]),
-            "u2_distance_px": float(op.conic_distance(conics[k], u2[i])),
-            "arc_px": op.epipolar_arc(E, u1[i], cam, cam, R=R_est, t=t_est).tolist(),
-            "whole_conic_px": op.epipolar_arc(E, u1[i], cam, cam, samples=720).tolist(),
-        })
+        points.append(
+            {
+                "u1_px": u1[i].tolist(),
+                "u2_px": u2[i].tolist(),
+                "conic": conics[k].tolist(),
+                "kind": op.conic_kind(conics[k]),
+                "u2_distance_px": float(op.conic_distance(conics[k], u2[i])),
+                "arc_px": op.epipolar_arc(E, u1[i], cam, cam, R=R_est, t=t_est).tolist(),
+                "whole_conic_px": op.epipolar_arc(E, u1[i], cam, cam, samples=720).tolist(),
+            }
+        )
 
     result = {
-        "camera": {"model": cam.model, "a_mm": cam.a, "b_mm": cam.b, "K": cam.K.tolist(),
-                   "rim_radius_mm": cam.rim_radius, "image_size_px": IMAGE_SIZE_PX},
+        "camera": {
+            "model": cam.model,
+            "a_mm": cam.a,
+            "b_mm": cam.b,
+            "K": cam.K.tolist(),
+            "rim_radius_mm": cam.rim_radius,
+            "image_size_px": IMAGE_SIZE_PX,
+        },
         "rig": {"rail_mm": rail_mm, "turntable_deg": turntable_deg},
         "scene": {"num_points": num_points, "noise_px": noise_px, "seed": seed},
         "motion_true": {"R": R.tolist(), "t_mm": t.tolist()},
-        "motion_estimated": {"R": R_est.tolist(), "t_unit": t_est.tolist(),
-                             "votes": votes},
+        "motion_estimated": {"R": R_est.tolist(), "t_unit": t_est.tolist(), "votes": votes},
         "E_true": E_true.tolist(),
         "E_estimated": (sign * E).tolist(),
         "E_error_frobenius": float(np.linalg.norm(sign * E - E_true)),
@@ -114,8 +108,9 @@ def render_views(cam: op.HyperbolicCamera, R: np.ndarray, t: np.ndarray) -> list
 
     views = []
     for pose in ((np.eye(3), np.zeros(3)), (R, t)):
-        with capture.open("sim://?noise=0", camera=cam, pose=pose, width=IMAGE_SIZE_PX,
-                          height=IMAGE_SIZE_PX) as sim:
+        with capture.open(
+            "sim://?noise=0", camera=cam, pose=pose, width=IMAGE_SIZE_PX, height=IMAGE_SIZE_PX
+        ) as sim:
             views.append(sim.next_frame(timeout_ms=5000).array.copy())
     return views
 
@@ -130,13 +125,26 @@ def draw_figure(result: dict, scene: dict, views: list[np.ndarray], path: Path) 
     colours = ["tab:red", "tab:green", "tab:blue"]
     fig, axes = plt.subplots(1, 2, figsize=(13, 6.8))
     for ax, image in zip(axes, (1, 2)):
-        ax.imshow(views[image - 1], cmap="gray", vmin=0, vmax=255, alpha=0.55, zorder=0,
-                  extent=(-0.5, IMAGE_SIZE_PX - 0.5, IMAGE_SIZE_PX - 0.5, -0.5))
-        ax.plot(np.append(rim[:, 0], rim[0, 0]), np.append(rim[:, 1], rim[0, 1]),
-                color="0.35", lw=1.2, label="mirror rim")
+        ax.imshow(
+            views[image - 1],
+            cmap="gray",
+            vmin=0,
+            vmax=255,
+            alpha=0.55,
+            zorder=0,
+            extent=(-0.5, IMAGE_SIZE_PX - 0.5, IMAGE_SIZE_PX - 0.5, -0.5),
+        )
+        ax.plot(
+            np.append(rim[:, 0], rim[0, 0]),
+            np.append(rim[:, 1], rim[0, 1]),
+            color="0.35",
+            lw=1.2,
+            label="mirror rim",
+        )
         u = scene[f"u{image}"]
-        ax.plot(u[:, 0], u[:, 1], ".", color="yellow", mec="k", mew=0.3, ms=5,
-                label="correspondences")
+        ax.plot(
+            u[:, 0], u[:, 1], ".", color="yellow", mec="k", mew=0.3, ms=5, label="correspondences"
+        )
         ax.set_xlim(0, IMAGE_SIZE_PX)
         ax.set_ylim(IMAGE_SIZE_PX, 0)
         ax.set_aspect("equal")
@@ -148,8 +156,14 @@ def draw_figure(result: dict, scene: dict, views: list[np.ndarray], path: Path) 
         whole = np.array(point["whole_conic_px"], dtype=float).reshape(-1, 2)
         arc = np.array(point["arc_px"], dtype=float).reshape(-1, 2)
         axes[1].plot(whole[:, 0], whole[:, 1], "--", color=colours[k], lw=0.9)
-        axes[1].plot(arc[:, 0], arc[:, 1], "-", color=colours[k], lw=2.2,
-                     label=f"{point['kind']}, match {point['u2_distance_px']:.2f} px off")
+        axes[1].plot(
+            arc[:, 0],
+            arc[:, 1],
+            "-",
+            color=colours[k],
+            lw=2.2,
+            label=f"{point['kind']}, match {point['u2_distance_px']:.2f} px off",
+        )
         axes[1].plot(*u2, "o", color=colours[k], ms=8, mfc="none", mew=2)
     for image, key in ((0, "epipoles_image1_px"), (1, "epipoles_image2_px")):
         e = np.array(result[key], dtype=float)
@@ -162,47 +176,79 @@ def draw_figure(result: dict, scene: dict, views: list[np.ndarray], path: Path) 
         f"{result['rig']['turntable_deg']:.0f} deg; E from {result['scene']['num_points']} pairs "
         f"at {result['scene']['noise_px']} px noise: rotation error "
         f"{result['rotation_error_deg']:.2f} deg, baseline direction error "
-        f"{result['translation_direction_error_deg']:.2f} deg", fontsize=10)
+        f"{result['translation_direction_error_deg']:.2f} deg",
+        fontsize=10,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
 def print_table(result: dict, out_dir: Path) -> None:
-    print(f"omnipolar demo: {result['scene']['num_points']} correspondences at "
-          f"{result['scene']['noise_px']} px noise, seed {result['scene']['seed']}")
-    print(f"  E estimated in {result['estimate_ms']:.3f} ms, |E - E_true| = "
-          f"{result['E_error_frobenius']:.2e}")
-    print(f"  rotation error {result['rotation_error_deg']:.3f} deg, baseline direction error "
-          f"{result['translation_direction_error_deg']:.3f} deg, "
-          f"{result['motion_estimated']['votes']} of {result['scene']['num_points']} in front")
+    print(
+        f"omnipolar demo: {result['scene']['num_points']} correspondences at "
+        f"{result['scene']['noise_px']} px noise, seed {result['scene']['seed']}"
+    )
+    print(
+        f"  E estimated in {result['estimate_ms']:.3f} ms, |E - E_true| = "
+        f"{result['E_error_frobenius']:.2e}"
+    )
+    print(
+        f"  rotation error {result['rotation_error_deg']:.3f} deg, baseline direction error "
+        f"{result['translation_direction_error_deg']:.3f} deg, "
+        f"{result['motion_estimated']['votes']} of {result['scene']['num_points']} in front"
+    )
     print(f"  {'point':>5}  {'u1 (px)':>18}  {'u2 (px)':>18}  {'conic':>9}  {'u2 off (px)':>11}")
     for k, p in enumerate(result["points"]):
         u1 = "({:.1f}, {:.1f})".format(*p["u1_px"])
         u2 = "({:.1f}, {:.1f})".format(*p["u2_px"])
         print(f"  {k + 1:>5}  {u1:>18}  {u2:>18}  {p['kind']:>9}  {p['u2_distance_px']:>11.3f}")
     for key, name in (("epipoles_image1_px", "image 1"), ("epipoles_image2_px", "image 2")):
-        rows = ", ".join("({:.1f}, {:.1f})".format(*e) if all(map(math.isfinite, e))
-                         else "not imaged" for e in result[key])
+        rows = ", ".join(
+            "({:.1f}, {:.1f})".format(*e) if all(map(math.isfinite, e)) else "not imaged"
+            for e in result[key]
+        )
         print(f"  epipoles of {name}: {rows}")
     print(f"  wrote {out_dir / 'fig8.png'} and {out_dir / 'fig8.json'}")
 
 
 def register(commands: argparse._SubParsersAction) -> None:
     parser = commands.add_parser(
-        "demo", help="the paper's Fig. 8 on a synthetic scene (PNG + JSON)",
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", type=Path, default=Path("out/demo"),
-                        help="output folder (default: out/demo)")
+        "demo",
+        help="the paper's Fig. 8 on a synthetic scene (PNG + JSON)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument(
+        "--out", type=Path, default=Path("out/demo"), help="output folder (default: out/demo)"
+    )
     parser.add_argument("--seed", type=int, default=8, help="random seed of the scene")
-    parser.add_argument("--noise-px", type=float, default=0.5,
-                        help="pixel noise, standard deviation (default 0.5 px)")
-    parser.add_argument("--points", type=int, default=30,
-                        help="number of correspondences (>= 8, default 30)")
-    parser.add_argument("--rail-mm", type=float, default=300.0,
-                        help="rail translation between the two views (default 300 mm)")
-    parser.add_argument("--turntable-deg", type=float, default=20.0,
-                        help="turntable rotation between the two views (default 20 deg)")
-    parser.set_defaults(run=lambda args: print_table(
-        run_demo(args.out, args.seed, args.noise_px, args.points, args.rail_mm,
-                 args.turntable_deg), args.out))
+    parser.add_argument(
+        "--noise-px",
+        type=float,
+        default=0.5,
+        help="pixel noise, standard deviation (default 0.5 px)",
+    )
+    parser.add_argument(
+        "--points", type=int, default=30, help="number of correspondences (>= 8, default 30)"
+    )
+    parser.add_argument(
+        "--rail-mm",
+        type=float,
+        default=300.0,
+        help="rail translation between the two views (default 300 mm)",
+    )
+    parser.add_argument(
+        "--turntable-deg",
+        type=float,
+        default=20.0,
+        help="turntable rotation between the two views (default 20 deg)",
+    )
+    parser.set_defaults(
+        run=lambda args: print_table(
+            run_demo(
+                args.out, args.seed, args.noise_px, args.points, args.rail_mm, args.turntable_deg
+            ),
+            args.out,
+        )
+    )

@@ -1,6 +1,6 @@
 """The devices of a lab bench: a camera on a rig, with the rig model that says where it is.
 
-    from omnipolar.lab import open_lab
+    from omnipolar.app.lab import open_lab
     with open_lab() as lab:                 # sim camera following a GRBL emulator on a pty
         lab.home()
         a = lab.capture()                   # Shot: image, position, timestamp_ns
@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from omnipolar import capture
+from omnipolar.cameras import paper_camera
 from omnipolar.rig.grbl import GrblRig
 from omnipolar.rig.model import RigModel
 
@@ -54,24 +55,27 @@ x_axis = [1.0, 0.0, 0.0]
 """
 # Emulator settings: fast moves (~0.5 m/s, 180 deg/s); X and A home towards their minimum
 # ($23 = 9), so the rail spans 0..600 mm and the turntable 0..360 deg.
-_EMULATOR_SETTINGS = {22: 1, 23: 9, 24: 6000.0, 25: 30000.0, 110: 30000.0, 113: 10800.0,
-                      120: 5000.0, 123: 5000.0, 130: 600.0, 133: 360.0}
-
-
-def default_camera():
-    """The paper's hyperbolic mirror (a = 28.1, b = 23.4 mm) filling a 1024 px frame."""
-    from omnipolar.demo import paper_camera
-
-    return paper_camera()
+_EMULATOR_SETTINGS = {
+    22: 1,
+    23: 9,
+    24: 6000.0,
+    25: 30000.0,
+    110: 30000.0,
+    113: 10800.0,
+    120: 5000.0,
+    123: 5000.0,
+    130: 600.0,
+    133: 360.0,
+}
 
 
 @dataclass(frozen=True)
 class Shot:
     """One captured frame and where the rig was when it was taken."""
 
-    image: np.ndarray                  # (H, W) uint8
-    position: dict[str, float]         # rig axis values, mm / degrees as their names say
-    timestamp_ns: int                  # CLOCK_MONOTONIC of the exposure
+    image: np.ndarray  # (H, W) uint8
+    position: dict[str, float]  # rig axis values, mm / degrees as their names say
+    timestamp_ns: int  # CLOCK_MONOTONIC of the exposure
     sequence: int = 0
     meta: dict = field(default_factory=dict)
 
@@ -79,10 +83,16 @@ class Shot:
 class Lab:
     """A camera (a capture Device), a rig (GrblRig) and the rig model linking them."""
 
-    def __init__(self, camera_uri: str | None = None, rig_url: str | None = None, *,
-                 camera=None, rig_model: RigModel | None = None,
-                 image_size: tuple[int, int] = (IMAGE_SIZE_PX, IMAGE_SIZE_PX)) -> None:
-        self.camera = camera if camera is not None else default_camera()
+    def __init__(
+        self,
+        camera_uri: str | None = None,
+        rig_url: str | None = None,
+        *,
+        camera=None,
+        rig_model: RigModel | None = None,
+        image_size: tuple[int, int] = (IMAGE_SIZE_PX, IMAGE_SIZE_PX),
+    ) -> None:
+        self.camera = camera if camera is not None else paper_camera()
         self.model = rig_model or RigModel.from_toml(DEFAULT_RIG_MODEL)
         self.camera_uri = camera_uri or SIM_URI
         self.simulated_camera = self.camera_uri.startswith("sim:")
@@ -104,8 +114,9 @@ class Lab:
             self._rig = GrblRig(rig_url, RIG_AXES, homing_timeout_s=30.0)
             self._rig.connect()
             width, height = image_size
-            self._device = capture.open(self.camera_uri, camera=self.camera,
-                                        width=width, height=height)
+            self._device = capture.open(
+                self.camera_uri, camera=self.camera, width=width, height=height
+            )
         except BaseException:
             self.close()
             raise
@@ -129,8 +140,9 @@ class Lab:
     def position(self) -> dict[str, float]:
         return self._rig.position()
 
-    def rig_motion(self, position_a: dict[str, float],
-                   position_b: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
+    def rig_motion(
+        self, position_a: dict[str, float], position_b: dict[str, float]
+    ) -> tuple[np.ndarray, np.ndarray]:
         """The motion (R, t mm) from rig position a to b: X_b = R (X_a - t)."""
         return self.model.motion(position_a, position_b)
 
@@ -146,8 +158,12 @@ class Lab:
                 frame = self._frame_at_pose(pose, timeout_ms)
             else:
                 frame = self._fresh_frame(timeout_ms)
-            return Shot(image=frame.array.copy(), position=position,
-                        timestamp_ns=frame.timestamp_ns, sequence=frame.sequence)
+            return Shot(
+                image=frame.array.copy(),
+                position=position,
+                timestamp_ns=frame.timestamp_ns,
+                sequence=frame.sequence,
+            )
 
     def live_frame(self, timeout_ms: int = 1000) -> np.ndarray:
         """The latest frame (for a live view), from the current rig pose."""
@@ -159,10 +175,14 @@ class Lab:
     def status(self) -> dict:
         with self._camera_lock:
             state = self._rig.state
-            return {"camera_uri": self.camera_uri, "rig_url": self.rig_url,
-                    "rig_state": state.value, "position_known": self._rig.position_known,
-                    "position": self._rig.position() if self._rig.position_known else None,
-                    "camera_stats": dict(self._device.stats()) if self._device else None}
+            return {
+                "camera_uri": self.camera_uri,
+                "rig_url": self.rig_url,
+                "rig_state": state.value,
+                "position_known": self._rig.position_known,
+                "position": self._rig.position() if self._rig.position_known else None,
+                "camera_stats": dict(self._device.stats()) if self._device else None,
+            }
 
     def _sim_pose(self, position: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
         # The sim wants X_cam = R (X_world - t); the model gives X_base = R_bc X_cam + F.

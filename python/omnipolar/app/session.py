@@ -21,15 +21,20 @@ from PIL import Image
 from tqdm import tqdm
 
 from omnipolar import pipeline
-from omnipolar.demo import angle_deg, rotation_error_deg
-from omnipolar.lab import open_lab
+from omnipolar.app.lab import open_lab
+from omnipolar.metrics import angle_deg, rotation_error_deg
 
 CONIC_POINTS = 4
 
 
-def run_session(out_dir: Path, camera_uri: str | None, rig_url: str | None,
-                start: dict[str, float], move: dict[str, float],
-                options: pipeline.PairOptions) -> dict:
+def run_session(
+    out_dir: Path,
+    camera_uri: str | None,
+    rig_url: str | None,
+    start: dict[str, float],
+    move: dict[str, float],
+    options: pipeline.PairOptions,
+) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     steps = tqdm(total=6, desc="session", unit="step", leave=False)
     with open_lab(camera_uri, rig_url) as lab:
@@ -51,9 +56,15 @@ def run_session(out_dir: Path, camera_uri: str | None, rig_url: str | None,
         camera_uri = lab.camera_uri
     steps.set_postfix_str("pipeline")
     points = conic_points(cam, shot_a.image.shape)
-    result = pipeline.estimate_pair(shot_a.image, shot_b.image, cam, cam, points=points,
-                                    options=options,
-                                    progress=lambda stage, _: steps.set_postfix_str(stage))
+    result = pipeline.estimate_pair(
+        shot_a.image,
+        shot_b.image,
+        cam,
+        cam,
+        points=points,
+        options=options,
+        progress=lambda stage, _: steps.set_postfix_str(stage),
+    )
     steps.update()
     frames = []
     for name, shot in (("frame_a.png", shot_a), ("frame_b.png", shot_b)):
@@ -61,7 +72,7 @@ def run_session(out_dir: Path, camera_uri: str | None, rig_url: str | None,
         frames.append(name)
     report = build_report(result, rig_R, rig_t, shot_a, shot_b, frames, camera_uri, rig_url)
     (out_dir / "report.json").write_text(json.dumps(report, indent=1))
-    from omnipolar.session_report import write_html
+    from omnipolar.app.session_report import write_html
 
     write_html(out_dir, report, result, shot_a.image, shot_b.image, cam)
     steps.update()
@@ -80,23 +91,33 @@ def conic_points(cam, shape: tuple[int, ...]) -> np.ndarray:
     return np.clip(points, 0.0, [width - 1.0, height - 1.0])
 
 
-def build_report(result: pipeline.PairResult, rig_R: np.ndarray, rig_t: np.ndarray, shot_a,
-                 shot_b, frames: list[str], camera_uri: str, rig_url: str | None) -> dict:
+def build_report(
+    result: pipeline.PairResult,
+    rig_R: np.ndarray,
+    rig_t: np.ndarray,
+    shot_a,
+    shot_b,
+    frames: list[str],
+    camera_uri: str,
+    rig_url: str | None,
+) -> dict:
     report = result.to_dict()
     baseline_mm = float(np.linalg.norm(rig_t))
-    report.update({
-        "rig_R": rig_R.tolist(),
-        "rig_t": (rig_t / baseline_mm).tolist() if baseline_mm > 0 else rig_t.tolist(),
-        "rig_baseline_mm": baseline_mm,
-        "rig_positions": [shot_a.position, shot_b.position],
-        "rotation_error_deg": rotation_error_deg(result.R, rig_R),
-        "translation_error_deg": angle_deg(result.t, rig_t) if baseline_mm > 0 else None,
-        "inliers": result.num_inliers,
-        "inlier_mask": report.pop("inliers"),
-        "frames": frames,
-        "camera_uri": camera_uri,
-        "rig_url": rig_url or "emulated GRBL on a pty",
-    })
+    report.update(
+        {
+            "rig_R": rig_R.tolist(),
+            "rig_t": (rig_t / baseline_mm).tolist() if baseline_mm > 0 else rig_t.tolist(),
+            "rig_baseline_mm": baseline_mm,
+            "rig_positions": [shot_a.position, shot_b.position],
+            "rotation_error_deg": rotation_error_deg(result.R, rig_R),
+            "translation_error_deg": angle_deg(result.t, rig_t) if baseline_mm > 0 else None,
+            "inliers": result.num_inliers,
+            "inlier_mask": report.pop("inliers"),
+            "frames": frames,
+            "camera_uri": camera_uri,
+            "rig_url": rig_url or "emulated GRBL on a pty",
+        }
+    )
     return report
 
 
@@ -106,8 +127,10 @@ def print_summary(report: dict, out_dir: Path) -> None:
             label = name if k == 1 else ""
             print(f"  {label:>6} [" + "  ".join(f"{v:+.5f}" for v in row) + "]")
 
-    print(f"omnipolar session: {report['matches']} matches, {report['inliers']} inliers, "
-          f"median residual {report['median_residual_px']:.3f} px")
+    print(
+        f"omnipolar session: {report['matches']} matches, {report['inliers']} inliers, "
+        f"median residual {report['median_residual_px']:.3f} px"
+    )
     matrix("E", report["E"])
     print("  estimated motion                      rig's motion")
     for k in range(3):
@@ -118,10 +141,15 @@ def print_summary(report: dict, out_dir: Path) -> None:
     rig_t = "  ".join(f"{v:+.5f}" for v in report["rig_t"])
     print(f"  t [{est_t}]   [{rig_t}]  (rig baseline {report['rig_baseline_mm']:.1f} mm)")
     trans = report["translation_error_deg"]
-    print(f"  rotation error {report['rotation_error_deg']:.3f} deg "
-          f"(sigma {report['sigma_rotation_deg']:.3f}), translation direction error "
-          + (f"{trans:.3f} deg (sigma {report['sigma_translation_deg']:.3f})"
-             if trans is not None else "undefined (no baseline)"))
+    print(
+        f"  rotation error {report['rotation_error_deg']:.3f} deg "
+        f"(sigma {report['sigma_rotation_deg']:.3f}), translation direction error "
+        + (
+            f"{trans:.3f} deg (sigma {report['sigma_translation_deg']:.3f})"
+            if trans is not None
+            else "undefined (no baseline)"
+        )
+    )
     timings = ", ".join(f"{k} {v:.1f} ms" for k, v in report["timings_ms"].items())
     print(f"  time: {timings}")
     print(f"  wrote {out_dir / 'report.html'} and {out_dir / 'report.json'}")
@@ -135,7 +163,8 @@ def _axis_values(text: str, what: str) -> dict[str, float]:
             values[name.strip()] = float(value)
         except ValueError:
             raise argparse.ArgumentTypeError(
-                f"{what} must look like rail_mm=150,turntable_deg=15, got {text!r}") from None
+                f"{what} must look like rail_mm=150,turntable_deg=15, got {text!r}"
+            ) from None
         if not math.isfinite(values[name.strip()]):
             raise argparse.ArgumentTypeError(f"{what}: {name} must be finite")
     return values
@@ -143,27 +172,53 @@ def _axis_values(text: str, what: str) -> dict[str, float]:
 
 def register(commands: argparse._SubParsersAction) -> None:
     parser = commands.add_parser(
-        "session", help="a two-view session: capture, move the rig, capture, E and conics",
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+        "session",
+        help="a two-view session: capture, move the rig, capture, E and conics",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="examples:\n  omnipolar session                       # sim camera + emulated rig\n"
-               "  omnipolar session --camera aravis://192.168.1.20 --rig /dev/ttyUSB0\n"
-               "  omnipolar session --move rail_mm=200,turntable_deg=-10 --out out/s2")
-    parser.add_argument("--camera", metavar="URI", default=None,
-                        help="camera URI (default: the simulator, following the rig)")
-    parser.add_argument("--rig", metavar="URL", default=None,
-                        help="GRBL serial port or pyserial URL (default: an emulator on a pty)")
-    parser.add_argument("--start", type=lambda s: _axis_values(s, "--start"),
-                        default={"rail_mm": 100.0, "turntable_deg": 10.0},
-                        help="rig position of frame A (default rail_mm=100,turntable_deg=10)")
-    parser.add_argument("--move", type=lambda s: _axis_values(s, "--move"),
-                        default={"rail_mm": 150.0, "turntable_deg": 15.0},
-                        help="rig move from A to B (default rail_mm=150,turntable_deg=15)")
-    parser.add_argument("--detector", choices=("akaze", "sift"), default="akaze",
-                        help="feature detector (default akaze)")
-    parser.add_argument("--threshold-px", type=float, default=2.0,
-                        help="inlier distance from the epipolar conics (default 2 px)")
-    parser.add_argument("--out", type=Path, default=Path("out/session"),
-                        help="output folder (default out/session)")
+        "  omnipolar session --camera aravis://192.168.1.20 --rig /dev/ttyUSB0\n"
+        "  omnipolar session --move rail_mm=200,turntable_deg=-10 --out out/s2",
+    )
+    parser.add_argument(
+        "--camera",
+        metavar="URI",
+        default=None,
+        help="camera URI (default: the simulator, following the rig)",
+    )
+    parser.add_argument(
+        "--rig",
+        metavar="URL",
+        default=None,
+        help="GRBL serial port or pyserial URL (default: an emulator on a pty)",
+    )
+    parser.add_argument(
+        "--start",
+        type=lambda s: _axis_values(s, "--start"),
+        default={"rail_mm": 100.0, "turntable_deg": 10.0},
+        help="rig position of frame A (default rail_mm=100,turntable_deg=10)",
+    )
+    parser.add_argument(
+        "--move",
+        type=lambda s: _axis_values(s, "--move"),
+        default={"rail_mm": 150.0, "turntable_deg": 15.0},
+        help="rig move from A to B (default rail_mm=150,turntable_deg=15)",
+    )
+    parser.add_argument(
+        "--detector",
+        choices=("akaze", "sift"),
+        default="akaze",
+        help="feature detector (default akaze)",
+    )
+    parser.add_argument(
+        "--threshold-px",
+        type=float,
+        default=2.0,
+        help="inlier distance from the epipolar conics (default 2 px)",
+    )
+    parser.add_argument(
+        "--out", type=Path, default=Path("out/session"), help="output folder (default out/session)"
+    )
 
     def run(args: argparse.Namespace) -> int:
         options = pipeline.PairOptions(detector=args.detector, threshold_px=args.threshold_px)

@@ -16,13 +16,14 @@ from pathlib import Path
 import numpy as np
 
 import omnipolar as op
-from omnipolar.demo import spread_indices
+from omnipolar.app.demo import spread_indices
 
 COLOURS = ["tab:red", "tab:green", "tab:blue", "tab:orange", "tab:purple", "tab:cyan"]
 
 
-def write_html(out_dir: Path, report: dict, result, image_a: np.ndarray, image_b: np.ndarray,
-               cam) -> None:
+def write_html(
+    out_dir: Path, report: dict, result, image_a: np.ndarray, image_b: np.ndarray, cam
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -36,12 +37,19 @@ def write_html(out_dir: Path, report: dict, result, image_a: np.ndarray, image_b
 
 def _frame_axes(ax, image: np.ndarray, cam, title: str) -> None:
     height, width = image.shape[:2]
-    ax.imshow(image, cmap="gray", vmin=0, vmax=255, alpha=0.6,
-              extent=(-0.5, width - 0.5, height - 0.5, -0.5))
+    ax.imshow(
+        image,
+        cmap="gray",
+        vmin=0,
+        vmax=255,
+        alpha=0.6,
+        extent=(-0.5, width - 0.5, height - 0.5, -0.5),
+    )
     rim = cam.rim_pixels(360)
     if len(rim):
-        ax.plot(np.append(rim[:, 0], rim[0, 0]), np.append(rim[:, 1], rim[0, 1]),
-                color="0.3", lw=1.0)
+        ax.plot(
+            np.append(rim[:, 0], rim[0, 0]), np.append(rim[:, 1], rim[0, 1]), color="0.3", lw=1.0
+        )
     ax.set_xlim(0, width)
     ax.set_ylim(height, 0)
     ax.set_aspect("equal")
@@ -57,10 +65,16 @@ def _epipoles(ax, epipoles: np.ndarray) -> None:
 
 def _figure_8(plt, result, image_a, image_b, cam, path: Path) -> None:
     fig, (ax_a, ax_b) = plt.subplots(1, 2, figsize=(13, 6.8))
-    _frame_axes(ax_a, image_a, cam, f"frame A: {result.num_inliers} inliers (green) of "
-                                    f"{len(result.u_a)} matches (red: outliers)")
-    _frame_axes(ax_b, image_b, cam, "frame B: epipolar conics of the circled points "
-                                    "(solid: physical arc)")
+    _frame_axes(
+        ax_a,
+        image_a,
+        cam,
+        f"frame A: {result.num_inliers} inliers (green) of "
+        f"{len(result.u_a)} matches (red: outliers)",
+    )
+    _frame_axes(
+        ax_b, image_b, cam, "frame B: epipolar conics of the circled points (solid: physical arc)"
+    )
     inl = result.inliers
     ax_a.plot(result.u_a[inl, 0], result.u_a[inl, 1], ".", color="lime", ms=2.5)
     ax_a.plot(result.u_a[~inl, 0], result.u_a[~inl, 1], "x", color="red", ms=3)
@@ -103,8 +117,7 @@ def _spread(u: np.ndarray, candidates: np.ndarray, count: int) -> list[int]:
     """`count` of the candidate rows spread in azimuth about their centre."""
     if len(candidates) == 0:
         return []
-    picked = spread_indices(u[candidates], u[candidates].mean(axis=0),
-                            min(count, len(candidates)))
+    picked = spread_indices(u[candidates], u[candidates].mean(axis=0), min(count, len(candidates)))
     return [int(candidates[k]) for k in picked]
 
 
@@ -112,8 +125,12 @@ def _residuals(plt, result, report: dict, path: Path) -> None:
     fig, ax = plt.subplots(figsize=(6.5, 3.6))
     finite = result.residuals_px[np.isfinite(result.residuals_px)]
     ax.hist(np.clip(finite, 0, 10), bins=50, color="tab:blue")
-    ax.axvline(report["median_residual_px"], color="k", ls="--",
-               label=f"median of inliers {report['median_residual_px']:.2f} px")
+    ax.axvline(
+        report["median_residual_px"],
+        color="k",
+        ls="--",
+        label=f"median of inliers {report['median_residual_px']:.2f} px",
+    )
     ax.set_xlabel("distance from the epipolar conics (px, clipped at 10)")
     ax.set_ylabel("matches")
     ax.legend(fontsize=8)
@@ -134,11 +151,15 @@ def _number(value, digits: int = 3) -> str:
 
 
 def _page(report: dict) -> str:
-    timings = "".join(f"<tr><td>{html.escape(k)}</td><td>{v:.1f} ms</td></tr>"
-                      for k, v in report["timings_ms"].items())
+    timings = "".join(
+        f"<tr><td>{html.escape(k)}</td><td>{v:.1f} ms</td></tr>"
+        for k, v in report["timings_ms"].items()
+    )
+    frames = ", ".join(f'<a href="{html.escape(f)}">{html.escape(f)}</a>' for f in report["frames"])
     positions = " &rarr; ".join(
         html.escape(", ".join(f"{k} = {v:g}" for k, v in p.items()))
-        for p in report["rig_positions"])
+        for p in report["rig_positions"]
+    )
     return f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>omnipolar session</title>
 <style>body{{font-family:sans-serif;max-width:1320px;margin:1em auto;}}
@@ -168,7 +189,7 @@ td,th{{text-align:left;padding:.1em .6em;}}</style></head><body>
 <h2>Fig. 9: conics of matches in both frames</h2><img src="fig9.png" alt="conics in both frames">
 <h2>Residuals</h2><img src="residuals.png" alt="residual histogram">
 <h2>Time per stage</h2><table>{timings}</table>
-<p>Frames: {", ".join(f'<a href="{html.escape(f)}">{html.escape(f)}</a>' for f in report["frames"])};
+<p>Frames: {frames};
 numbers: <a href="report.json">report.json</a>.</p>
 </body></html>
 """

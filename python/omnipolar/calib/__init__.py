@@ -1,7 +1,7 @@
 """omnipolar.calib: the mirror rim, the rendered pattern of Fig. 7, alignment, calibration.
 
-    from omnipolar import calib
-    rim = calib.fit_rim(image)   # .center (u, v), .radius, .center_sigma, .radius_sigma, .points
+from omnipolar import calib
+rim = calib.fit_rim(image)   # .center (u, v), .radius, .center_sigma, .radius_sigma, .points
 """
 
 from omnipolar._core.calib import detect_corners  # noqa: F401  (checkerboard corners)

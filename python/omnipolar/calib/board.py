@@ -22,10 +22,9 @@ import numpy as np
 from omnipolar._core import calib as _calib
 from omnipolar.calib.interop import *  # noqa: F401,F403
 from omnipolar.calib.interop import __all__ as _interop_all
+from omnipolar.cameras import CAMERA_MODELS
 
 __all__ = ["CalibrationResult", "calibrate", *_interop_all]
-
-_MODELS = ("hyperbolic", "elliptic", "parabolic", "unified")
 
 
 @dataclass
@@ -55,6 +54,7 @@ class CalibrationResult:
 
     def to_dict(self) -> dict:
         """JSON-ready: lists and floats only (nan as None)."""
+
         def num(v):
             return None if v is None or not math.isfinite(v) else float(v)
 
@@ -68,8 +68,10 @@ class CalibrationResult:
             "image_size": list(self.image_size),
             "rms_px": float(self.rms_px),
             "per_view_rms_px": [num(v) for v in self.per_view_rms_px],
-            "poses": [None if p is None else {"R": p[0].tolist(), "t_mm": p[1].tolist()}
-                      for p in self.poses],
+            "poses": [
+                None if p is None else {"R": p[0].tolist(), "t_mm": p[1].tolist()}
+                for p in self.poses
+            ],
             "covariance": self.covariance.tolist(),
             "parameter_names": list(self.parameter_names),
             "sigmas": self.sigmas,
@@ -81,11 +83,21 @@ class CalibrationResult:
         }
 
 
-def calibrate(object_points, image_points, model: str = "unified", image_size=None, initial=None,
-              loss: str = "huber", loss_scale_px: float = 1.0, distortion: str = "none",
-              fix_skew: bool = False, fix_tilt: bool = False, fix_xi: float | None = None,
-              mirror_scale_mm: float | None = None, max_iterations: int = 200
-              ) -> CalibrationResult:
+def calibrate(
+    object_points,
+    image_points,
+    model: str = "unified",
+    image_size=None,
+    initial=None,
+    loss: str = "huber",
+    loss_scale_px: float = 1.0,
+    distortion: str = "none",
+    fix_skew: bool = False,
+    fix_tilt: bool = False,
+    fix_xi: float | None = None,
+    mirror_scale_mm: float | None = None,
+    max_iterations: int = 200,
+) -> CalibrationResult:
     """Calibrates `model` from views of a planar board.
 
     object_points: list of (M, 3) board corners (mm, Z = 0); image_points: list of (M, 2) pixels
@@ -94,19 +106,39 @@ def calibrate(object_points, image_points, model: str = "unified", image_size=No
     loss: "huber" | "cauchy" | "squared", leaving the quadratic at loss_scale_px.
     distortion: "none" | "radtan". Raises ValueError on inconsistent input.
     """
-    if model not in _MODELS:
-        raise ValueError(f"model must be one of {_MODELS}, got {model!r}")
+    if model not in CAMERA_MODELS:
+        raise ValueError(f"model must be one of {CAMERA_MODELS}, got {model!r}")
     if image_size is None or len(image_size) != 2:
         raise ValueError(f"image_size must be (width, height) in px, got {image_size!r}")
     w, h = (int(v) for v in image_size)
     object_points, image_points = list(object_points), list(image_points)
-    raw = _calib._calibrate(object_points, image_points, model, (w, h), initial, loss,
-                            float(loss_scale_px), distortion, bool(fix_skew), bool(fix_tilt),
-                            fix_xi, mirror_scale_mm, int(max_iterations))
+    raw = _calib._calibrate(
+        object_points,
+        image_points,
+        model,
+        (w, h),
+        initial,
+        loss,
+        float(loss_scale_px),
+        distortion,
+        bool(fix_skew),
+        bool(fix_tilt),
+        fix_xi,
+        mirror_scale_mm,
+        int(max_iterations),
+    )
     return CalibrationResult(
-        camera=raw["camera"], distortion=raw["distortion"], rms_px=raw["rms_px"],
-        per_view_rms_px=list(raw["per_view_rms_px"]), poses=list(raw["poses"]),
-        covariance=raw["covariance"], parameter_names=list(raw["parameter_names"]),
-        rejected=[tuple(r) for r in raw["rejected"]], corners_used=raw["corners_used"],
-        iterations=raw["iterations"], converged=raw["converged"],
-        solver_message=raw["solver_message"], image_size=(w, h))
+        camera=raw["camera"],
+        distortion=raw["distortion"],
+        rms_px=raw["rms_px"],
+        per_view_rms_px=list(raw["per_view_rms_px"]),
+        poses=list(raw["poses"]),
+        covariance=raw["covariance"],
+        parameter_names=list(raw["parameter_names"]),
+        rejected=[tuple(r) for r in raw["rejected"]],
+        corners_used=raw["corners_used"],
+        iterations=raw["iterations"],
+        converged=raw["converged"],
+        solver_message=raw["solver_message"],
+        image_size=(w, h),
+    )

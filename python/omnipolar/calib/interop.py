@@ -94,18 +94,26 @@ def read_opencv_omnidir(path: str | os.PathLike) -> OmniCalibration:
 def _matrix_yaml(name: str, M: np.ndarray) -> str:
     M = np.atleast_2d(np.asarray(M, dtype=np.float64))
     data = ", ".join(repr(float(v)) for v in M.ravel())
-    return (f"{name}: !!opencv-matrix\n   rows: {M.shape[0]}\n   cols: {M.shape[1]}\n"
-            f"   dt: d\n   data: [ {data} ]\n")
+    return (
+        f"{name}: !!opencv-matrix\n   rows: {M.shape[0]}\n   cols: {M.shape[1]}\n"
+        f"   dt: d\n   data: [ {data} ]\n"
+    )
 
 
 def _check_unified(camera) -> None:
     if getattr(camera, "model", None) != "unified":
-        raise ValueError("camera must be a UnifiedCamera (convert a mirror camera with "
-                         f"unified_from_mirror), got {camera!r}")
+        raise ValueError(
+            "camera must be a UnifiedCamera (convert a mirror camera with "
+            f"unified_from_mirror), got {camera!r}"
+        )
 
 
-def write_opencv_omnidir(path: str | os.PathLike, camera: UnifiedCamera, distortion=None,
-                         image_size: tuple[int, int] | None = None) -> None:
+def write_opencv_omnidir(
+    path: str | os.PathLike,
+    camera: UnifiedCamera,
+    distortion=None,
+    image_size: tuple[int, int] | None = None,
+) -> None:
     """Writes the file cv2.FileStorage reads (the names of OpenCV's omni_calibration sample)."""
     _check_unified(camera)
     d = np.zeros(4) if distortion is None else _distortion4(distortion, "distortion")
@@ -128,8 +136,9 @@ def read_kalibr_camchain(path: str | os.PathLike, camera: str = "cam0") -> OmniC
         raise ValueError(f"{path}: no camera {camera!r}; cameras are {keys}")
     cam = doc[camera]
     if cam.get("camera_model") != "omni":
-        raise ValueError(f"{path}: {camera} camera_model must be 'omni', got "
-                         f"{cam.get('camera_model')!r}")
+        raise ValueError(
+            f"{path}: {camera} camera_model must be 'omni', got {cam.get('camera_model')!r}"
+        )
     xi, fu, fv, pu, pv = (float(v) for v in cam["intrinsics"])
     model = cam.get("distortion_model", "none")
     if model == "radtan":
@@ -143,8 +152,13 @@ def read_kalibr_camchain(path: str | os.PathLike, camera: str = "cam0") -> OmniC
     return OmniCalibration(UnifiedCamera(xi, K), dist, size)
 
 
-def write_kalibr_camchain(path: str | os.PathLike, camera: UnifiedCamera, distortion=None,
-                          image_size: tuple[int, int] | None = None, name: str = "cam0") -> None:
+def write_kalibr_camchain(
+    path: str | os.PathLike,
+    camera: UnifiedCamera,
+    distortion=None,
+    image_size: tuple[int, int] | None = None,
+    name: str = "cam0",
+) -> None:
     """Writes a one-camera camchain. Kalibr's model has no skew: a K with skew is refused."""
     _check_unified(camera)
     K = camera.K
@@ -153,15 +167,20 @@ def write_kalibr_camchain(path: str | os.PathLike, camera: UnifiedCamera, distor
     d = np.zeros(4) if distortion is None else _distortion4(distortion, "distortion")
     if image_size is None:
         raise ValueError("image_size (width, height) is required: Kalibr stores the resolution")
-    doc = {name: {
-        "camera_model": "omni",
-        "intrinsics": [float(camera.xi), float(K[0, 0]), float(K[1, 1]), float(K[0, 2]),
-                       float(K[1, 2])],
-        "distortion_model": "radtan",
-        "distortion_coeffs": [float(v) for v in d],
-        "resolution": [int(image_size[0]), int(image_size[1])],
-    }}
+    doc = {
+        name: {
+            "camera_model": "omni",
+            "intrinsics": [
+                float(camera.xi),
+                float(K[0, 0]),
+                float(K[1, 1]),
+                float(K[0, 2]),
+                float(K[1, 2]),
+            ],
+            "distortion_model": "radtan",
+            "distortion_coeffs": [float(v) for v in d],
+            "resolution": [int(image_size[0]), int(image_size[1])],
+        }
+    }
     with open(path, "w", encoding="utf-8") as f:
         yaml.safe_dump(doc, f, default_flow_style=None, sort_keys=False)
-
-

@@ -57,8 +57,18 @@ import numpy as np
 
 from omnipolar import _core
 
-__all__ = ["Rim", "Ellipse", "fit_rim", "render_rim_image", "Pattern", "render_pattern",
-           "draw_pattern", "Alignment", "align", "project_misplaced"]
+__all__ = [
+    "Rim",
+    "Ellipse",
+    "fit_rim",
+    "render_rim_image",
+    "Pattern",
+    "render_pattern",
+    "draw_pattern",
+    "Alignment",
+    "align",
+    "project_misplaced",
+]
 
 
 @dataclass(frozen=True)
@@ -80,9 +90,11 @@ class Ellipse:
 
     def __repr__(self) -> str:
         u, v = self.center
-        return (f"Ellipse(center=({u:.3f}, {v:.3f}), semi_major={self.semi_major:.3f}, "
-                f"semi_minor={self.semi_minor:.3f}, angle_deg={np.degrees(self.angle_rad):.2f}, "
-                f"rms_px={self.rms_px:.3f})")
+        return (
+            f"Ellipse(center=({u:.3f}, {v:.3f}), semi_major={self.semi_major:.3f}, "
+            f"semi_minor={self.semi_minor:.3f}, angle_deg={np.degrees(self.angle_rad):.2f}, "
+            f"rms_px={self.rms_px:.3f})"
+        )
 
 
 @dataclass(frozen=True)
@@ -105,9 +117,11 @@ class Rim:
     def __repr__(self) -> str:
         u, v = self.center
         su, sv = self.center_sigma
-        text = (f"Rim(center=({u:.3f}, {v:.3f}) +- ({su:.3f}, {sv:.3f}), "
-                f"radius={self.radius:.3f} +- {self.radius_sigma:.3f}, "
-                f"points={len(self.points)}, rms_px={self.rms_px:.3f}")
+        text = (
+            f"Rim(center=({u:.3f}, {v:.3f}) +- ({su:.3f}, {sv:.3f}), "
+            f"radius={self.radius:.3f} +- {self.radius_sigma:.3f}, "
+            f"points={len(self.points)}, rms_px={self.rms_px:.3f}"
+        )
         if self.ellipse is not None:
             text += f", ellipse={self.ellipse!r}"
         return text + ")"
@@ -124,10 +138,22 @@ def _check_image(image) -> np.ndarray:
     return np.ascontiguousarray(array)
 
 
-def fit_rim(image, *, ellipse: bool = False, center=None, radius: float | None = None,
-            num_rays: int = 360, band_px: float = 12.0, smoothing_px: float = 1.5,
-            across_px: int = 2, min_snr: float = 4.0, inlier_px: float = 2.0, huber_px: float = 1.0,
-            coarse_size: int = 256, min_inlier_fraction: float = 0.15) -> Rim:
+def fit_rim(
+    image,
+    *,
+    ellipse: bool = False,
+    center=None,
+    radius: float | None = None,
+    num_rays: int = 360,
+    band_px: float = 12.0,
+    smoothing_px: float = 1.5,
+    across_px: int = 2,
+    min_snr: float = 4.0,
+    inlier_px: float = 2.0,
+    huber_px: float = 1.0,
+    coarse_size: int = 256,
+    min_inlier_fraction: float = 0.15,
+) -> Rim:
     """Finds the mirror rim in `image` and fits a circle (and an ellipse when asked).
 
     See the module docstring for the result and the options."""
@@ -138,39 +164,87 @@ def fit_rim(image, *, ellipse: bool = False, center=None, radius: float | None =
         center = np.asarray(center, dtype=np.float64)
         if center.shape != (2,) or not np.all(np.isfinite(center)):
             raise ValueError(f"center must be a finite (2,) (u, v), got {center!r}")
-    raw = _core.calib._fit_rim(array, ellipse, center, radius, num_rays, coarse_size, band_px,
-                               smoothing_px, across_px, min_snr, inlier_px, huber_px,
-                               min_inlier_fraction)
+    raw = _core.calib._fit_rim(
+        array,
+        ellipse,
+        center,
+        radius,
+        num_rays,
+        coarse_size,
+        band_px,
+        smoothing_px,
+        across_px,
+        min_snr,
+        inlier_px,
+        huber_px,
+        min_inlier_fraction,
+    )
     if raw is None:
         raise ValueError(
             "no mirror rim found: too few edge points agree with one circle "
             f"(image {array.shape[1]}x{array.shape[0]}; try center=/radius= guesses or a "
-            "lower min_snr)")
+            "lower min_snr)"
+        )
     fitted_ellipse = None
     if "ellipse" in raw:
         e = raw["ellipse"]
-        fitted_ellipse = Ellipse(center=e["center"].reshape(2), semi_major=e["semi_major"],
-                                 semi_minor=e["semi_minor"], angle_rad=e["angle_rad"],
-                                 covariance=e["covariance"], rms_px=e["rms_px"])
-    return Rim(center=raw["center"].reshape(2), radius=raw["radius"],
-               covariance=raw["covariance"], points=raw["points"], rms_px=raw["rms_px"],
-               ellipse=fitted_ellipse)
+        fitted_ellipse = Ellipse(
+            center=e["center"].reshape(2),
+            semi_major=e["semi_major"],
+            semi_minor=e["semi_minor"],
+            angle_rad=e["angle_rad"],
+            covariance=e["covariance"],
+            rms_px=e["rms_px"],
+        )
+    return Rim(
+        center=raw["center"].reshape(2),
+        radius=raw["radius"],
+        covariance=raw["covariance"],
+        points=raw["points"],
+        rms_px=raw["rms_px"],
+        ellipse=fitted_ellipse,
+    )
 
 
-def render_rim_image(width: int = 1024, height: int = 1024, center=(511.5, 511.5),
-                     radius: float = 400.0, *, semi_minor: float | None = None,
-                     angle_rad: float = 0.0, blur_px: float = 1.5, noise_grey: float = 3.0,
-                     inside_grey: float = 190.0, outside_grey: float = 35.0,
-                     vignetting: float = 0.3, reflection_fraction: float = 0.25,
-                     wedges: int = 12, glare_spots: int = 4, seed: int = 1) -> np.ndarray:
+def render_rim_image(
+    width: int = 1024,
+    height: int = 1024,
+    center=(511.5, 511.5),
+    radius: float = 400.0,
+    *,
+    semi_minor: float | None = None,
+    angle_rad: float = 0.0,
+    blur_px: float = 1.5,
+    noise_grey: float = 3.0,
+    inside_grey: float = 190.0,
+    outside_grey: float = 35.0,
+    vignetting: float = 0.3,
+    reflection_fraction: float = 0.25,
+    wedges: int = 12,
+    glare_spots: int = 4,
+    seed: int = 1,
+) -> np.ndarray:
     """A synthetic (height, width) uint8 rim image whose rim is exactly the circle (center,
     radius) — or the ellipse with semi-axes radius and semi_minor at angle_rad — blurred by a
     Gaussian of blur_px, with vignetting, the camera's dark reflection, scene wedges, glare
     spots and Gaussian noise of noise_grey."""
     return _core.calib._render_rim_image(
-        width, height, np.asarray(center, dtype=np.float64), radius,
-        radius if semi_minor is None else semi_minor, angle_rad, blur_px, noise_grey,
-        inside_grey, outside_grey, vignetting, reflection_fraction, wedges, glare_spots, seed)
+        width,
+        height,
+        np.asarray(center, dtype=np.float64),
+        radius,
+        radius if semi_minor is None else semi_minor,
+        angle_rad,
+        blur_px,
+        noise_grey,
+        inside_grey,
+        outside_grey,
+        vignetting,
+        reflection_fraction,
+        wedges,
+        glare_spots,
+        seed,
+    )
 
 
 DEFAULT_ELEVATIONS_DEG = (-60.0, -45.0, -30.0, -15.0, 0.0, 15.0, 30.0)
@@ -186,8 +260,10 @@ class Pattern:
     azimuth_of_line_deg: list
 
     def __repr__(self) -> str:
-        return (f"Pattern(rim={len(self.rim)} pieces, elevation_circles="
-                f"{len(self.elevation_circles)}, azimuth_lines={len(self.azimuth_lines)})")
+        return (
+            f"Pattern(rim={len(self.rim)} pieces, elevation_circles="
+            f"{len(self.elevation_circles)}, azimuth_lines={len(self.azimuth_lines)})"
+        )
 
 
 def _misplacement(offset_mm, tilt_rad):
@@ -200,25 +276,52 @@ def _misplacement(offset_mm, tilt_rad):
     return offset, tilt
 
 
-def render_pattern(cam, *, elevations_deg=DEFAULT_ELEVATIONS_DEG,
-                   azimuths_deg=DEFAULT_AZIMUTHS_DEG, samples: int = 360, offset_mm=None,
-                   tilt_rad=None) -> Pattern:
+def render_pattern(
+    cam,
+    *,
+    elevations_deg=DEFAULT_ELEVATIONS_DEG,
+    azimuths_deg=DEFAULT_AZIMUTHS_DEG,
+    samples: int = 360,
+    offset_mm=None,
+    tilt_rad=None,
+) -> Pattern:
     """The Fig. 7 pattern as pixel polylines (see the module docstring)."""
     offset, tilt = _misplacement(offset_mm, tilt_rad)
-    raw = _core.calib._render_pattern(cam, [float(e) for e in elevations_deg],
-                                      [float(a) for a in azimuths_deg], samples, offset, tilt)
+    raw = _core.calib._render_pattern(
+        cam,
+        [float(e) for e in elevations_deg],
+        [float(a) for a in azimuths_deg],
+        samples,
+        offset,
+        tilt,
+    )
     return Pattern(**raw)
 
 
-def draw_pattern(image, cam, *, elevations_deg=DEFAULT_ELEVATIONS_DEG,
-                 azimuths_deg=DEFAULT_AZIMUTHS_DEG, samples: int = 360, offset_mm=None,
-                 tilt_rad=None, thickness: int = 1) -> np.ndarray:
+def draw_pattern(
+    image,
+    cam,
+    *,
+    elevations_deg=DEFAULT_ELEVATIONS_DEG,
+    azimuths_deg=DEFAULT_AZIMUTHS_DEG,
+    samples: int = 360,
+    offset_mm=None,
+    tilt_rad=None,
+    thickness: int = 1,
+) -> np.ndarray:
     """`image` ((H, W) or (H, W, 3) uint8, taken as RGB) with the pattern drawn over it."""
     array = _check_image(image)
     offset, tilt = _misplacement(offset_mm, tilt_rad)
-    return _core.calib._draw_pattern(array, cam, [float(e) for e in elevations_deg],
-                                     [float(a) for a in azimuths_deg], samples, offset, tilt,
-                                     thickness)
+    return _core.calib._draw_pattern(
+        array,
+        cam,
+        [float(e) for e in elevations_deg],
+        [float(a) for a in azimuths_deg],
+        samples,
+        offset,
+        tilt,
+        thickness,
+    )
 
 
 @dataclass(frozen=True)
@@ -244,13 +347,24 @@ class Alignment:
     def __repr__(self) -> str:
         o, so = self.offset_mm, self.offset_sigma_mm
         t, st = self.tilt_deg, self.tilt_sigma_deg
-        return ("Alignment(offset_mm=(" + ", ".join(f"{a:.3f}+-{b:.3f}" for a, b in zip(o, so))
-                + "), tilt_deg=(" + ", ".join(f"{a:.3f}+-{b:.3f}" for a, b in zip(t, st))
-                + f"), advice={self.advice})")
+        return (
+            "Alignment(offset_mm=("
+            + ", ".join(f"{a:.3f}+-{b:.3f}" for a, b in zip(o, so))
+            + "), tilt_deg=("
+            + ", ".join(f"{a:.3f}+-{b:.3f}" for a, b in zip(t, st))
+            + f"), advice={self.advice})"
+        )
 
 
-def align(cam, rim=None, *, feature_pixels=None, feature_directions=None,
-          rim_sigma_px: float = 0.1, feature_sigma_px: float = 0.3) -> Alignment:
+def align(
+    cam,
+    rim=None,
+    *,
+    feature_pixels=None,
+    feature_directions=None,
+    rim_sigma_px: float = 0.1,
+    feature_sigma_px: float = 0.3,
+) -> Alignment:
     """Estimates the camera's misplacement against the mirror (see the module docstring)."""
     if rim is not None and not isinstance(rim, Rim):
         rim = fit_rim(rim, ellipse=True)
@@ -265,13 +379,20 @@ def align(cam, rim=None, *, feature_pixels=None, feature_directions=None,
         raise ValueError("feature_pixels and feature_directions go together")
     if rim is None and feature_pixels is None:
         raise ValueError("align needs the rim, features, or both")
-    raw = _core.calib._align(cam, ellipse, feature_pixels, feature_directions, rim_sigma_px,
-                             feature_sigma_px)
-    return Alignment(offset_mm=raw["offset_mm"].reshape(3),
-                     tilt_deg=np.degrees(raw["tilt_rad"].reshape(2)),
-                     covariance=raw["covariance"], K=cam.K, advice=list(raw["advice"]),
-                     rim_rms_px=raw["rim_rms_px"], feature_rms_px=raw["feature_rms_px"],
-                     usable=raw["usable"], message=raw["message"])
+    raw = _core.calib._align(
+        cam, ellipse, feature_pixels, feature_directions, rim_sigma_px, feature_sigma_px
+    )
+    return Alignment(
+        offset_mm=raw["offset_mm"].reshape(3),
+        tilt_deg=np.degrees(raw["tilt_rad"].reshape(2)),
+        covariance=raw["covariance"],
+        K=cam.K,
+        advice=list(raw["advice"]),
+        rim_rms_px=raw["rim_rms_px"],
+        feature_rms_px=raw["feature_rms_px"],
+        usable=raw["usable"],
+        message=raw["message"],
+    )
 
 
 def project_misplaced(cam, directions, offset_mm, tilt_rad) -> np.ndarray:
