@@ -5,6 +5,7 @@ cycle."""
 from __future__ import annotations
 
 import ast
+import os
 import subprocess
 import sys
 import textwrap
@@ -12,7 +13,8 @@ from pathlib import Path
 
 import omnipolar.rig
 
-PACKAGE = Path(omnipolar.rig.__file__).resolve().parents[1]  # the installed omnipolar/
+# The imported omnipolar/: installed, or a developer's tree of links (scripts/dev_build.sh).
+PACKAGE = Path(omnipolar.rig.__file__).parents[1]
 CORE = (
     "omnipolar.capture",
     "omnipolar.calib",
@@ -31,7 +33,13 @@ def _module_name(path: Path) -> str:
 
 
 def _modules() -> dict[str, Path]:
-    return {_module_name(p): p for p in PACKAGE.rglob("*.py")}
+    files = [
+        Path(folder) / name
+        for folder, _, names in os.walk(PACKAGE, followlinks=True)
+        for name in names
+        if name.endswith(".py")
+    ]
+    return {_module_name(p): p for p in files}
 
 
 def _imports(name: str, path: Path, known: set[str]) -> set[str]:
