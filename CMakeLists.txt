@@ -2,7 +2,7 @@ cmake_minimum_required(VERSION 3.25)
 project(omnipolar VERSION 0.1.0 LANGUAGES CXX)
 
 # One CMake project builds the C++ libraries, their tests and, under scikit-build-core, the
-# Python extension. Layers (DESIGN.md §1): geometry -> capture, pipeline, calib -> bindings.
+# Python extension. Layers (docs/design.md §1): geometry -> capture, pipeline, calib -> bindings.
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)

@@ -1,4 +1,4 @@
-"""Accuracy of the relative motion against the Cramér-Rao bound (issue 5 §4).
+"""Accuracy of the relative motion against the Cramér-Rao bound.
 
 Synthetic scenes through the paper's hyperbolic camera and a parabolic one: N = 200
 correspondences, 0.5 px Gaussian noise on every pixel coordinate of both images, 30 % outliers

@@ -1,5 +1,5 @@
 """Batched epipolar_conic in conics per second on one core, beside a vectorised numpy
-implementation of the same derivation (DESIGN.md §2: back-project u1, n = E x1,
+implementation of the same derivation (docs/design.md §2: back-project u1, n = E x1,
 A2 = K^-T Rc M^T Q M Rc^T K^-1) measured in the same run; the two must agree.
 
     .venv/bin/python bench/epipolar_conics.py [--points 1000000]

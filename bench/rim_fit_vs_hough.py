@@ -4,7 +4,7 @@ Synthetic 1024x1024 rim images with known truth (calib.render_rim_image: the rim
 circle, Gaussian-blurred, with vignetting, the camera's dark reflection, scene wedges, glare
 and noise) at realistic blur (1-2.5 px) and noise (2-5 grey levels). Each method sees the same
 images; we report the centre error (median and max over the images, px) and the time per frame
-(best of repeats, one core). Targets (issue 6): <= 0.05 px, >= 10x better than HoughCircles,
+(best of repeats, one core). Targets: <= 0.05 px, >= 10x better than HoughCircles,
 <= 5 ms per frame.
 
     PYTHONPATH=... python bench/rim_fit_vs_hough.py [--images 20]

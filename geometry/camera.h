@@ -1,6 +1,6 @@
 // A central catadioptric camera: one mirror model of mirror_models.h with its lens (K, Rc) and an
-// optional mirror rim. Conventions (DESIGN.md §2): lengths in mm, pixels (u = column, v = row),
-// frame F at the effective viewpoint with z along the mirror axis, u ~ K Rc r.
+// optional mirror rim. Conventions (docs/design.md §2): lengths in mm, pixels (u = column, v =
+// row), frame F at the effective viewpoint with z along the mirror axis, u ~ K Rc r.
 //
 // Failure modes: constructors throw std::invalid_argument (Python: ValueError) for bad
 // parameters; per-point calls return false (batch calls: NaN rows) where a point is not imaged.

@@ -221,9 +221,9 @@ TEST(ConicShape, PerspectiveMirrorsMatchTheFocalPlaneCriterion) {
   }
 }
 
-// DESIGN.md: on the paper's mirror s^2 = 0.137 is a hyperbola on the mirror (s^2 < b^2/(a^2+b^2))
-// but an ellipse in an image plane perpendicular to the axis. At the depth criterion's switch,
-// the image conic is a parabola.
+// docs/design.md §2: on the paper's mirror s^2 = 0.137 is a hyperbola on the mirror (s^2 <
+// b^2/(a^2+b^2)) but an ellipse in an image plane perpendicular to the axis. At the depth
+// criterion's switch, the image conic is a parabola.
 TEST(ConicShape, PaperMirrorEllipseHyperbolaAndParabola) {
   Eigen::Matrix3d K;
   K << 1300, 0, 512, 0, 1300, 512, 0, 0, 1;

@@ -1,7 +1,7 @@
 // The mirror models of Svoboda & Pajdla (IJCV 2002) and the unified sphere model, as small
 // structs of static kernels templated on the scalar so that Ceres Jets pass through.
 //
-// Frame F: origin at the mirror's effective viewpoint, z along the mirror axis (DESIGN.md §2).
+// Frame F: origin at the mirror's effective viewpoint, z along the mirror axis (docs/design.md §2).
 // Every model maps between three things:
 //   scene point X (any scale)  --MirrorFromScene-->  mirror point m = lambda X
 //   mirror point m             --RayFromMirror-->    camera ray r, in F, from the camera centre
@@ -287,7 +287,7 @@ struct UnifiedModel {
   }
 };
 
-// The perspective mirrors share one derivation (DESIGN.md §2): with m = lambda v + F' on the
+// The perspective mirrors share one derivation (docs/design.md §2): with m = lambda v + F' on the
 // plane n.m = 0, [m; 1] ~ M v, M = [-(n.F') I + F' n^T ; n^T], and the conic is M^T Q M.
 template <typename Model>
 Eigen::Matrix3d PerspectivePlaneConic(const double* p, const Eigen::Vector3d& n) {

@@ -1,5 +1,5 @@
-// Correspondences between two catadioptric images (issue 5 §1): features detected in each mirror
-// annulus (feature_mask.h), matched by mutual nearest neighbours with Lowe's ratio test
+// Correspondences between two catadioptric images (docs/design.md §6): features detected in each
+// mirror annulus (feature_mask.h), matched by mutual nearest neighbours with Lowe's ratio test
 // (feature_matching.h), lifted to unit bearings through each frame's camera model.
 //
 // Detector: AKAZE by default, for time and outlier ratio. Measured on a 1024 x 1024 sim room pair

@@ -1,8 +1,8 @@
-// Refinement of the relative motion of two central catadioptric cameras (issue 5 §1): the
+// Refinement of the relative motion of two central catadioptric cameras (docs/design.md §6): the
 // motion (R, unit t) that minimises the Sampson error in pixels (refine_sampson.h) over the
 // given correspondences, with the covariance of the result.
 //
-// Conventions (DESIGN.md §2): X2 = R (X1 - t), E = R [t]x; t is the direction of camera 2's
+// Conventions (docs/design.md §2): X2 = R (X1 - t), E = R [t]x; t is the direction of camera 2's
 // centre in F1 (the baseline length is not observable from two views). R lives on SO(3)
 // (Ceres' QuaternionManifold), t on the unit sphere (SphereManifold<3>), so the problem has the
 // five degrees of freedom of E and no gauge to fix.

@@ -1,4 +1,4 @@
-// Python bindings of geometry/: the names and shapes of DESIGN.md §3.
+// Python bindings of geometry/: the names and shapes of docs/design.md §3.
 #include <nanobind/stl/optional.h>
 #include <nanobind/stl/pair.h>
 #include <nanobind/stl/string.h>

@@ -1,7 +1,7 @@
 // The v4l2 backend against FakeV4l2Driver, a test double at the ioctl boundary.
 //
 // A DOUBLE, NOT A REAL PEER: no real V4L2 device can run on the development and CI machines
-// (no camera, and no vivid, v4l2loopback or CUSE: DESIGN.md §4). The double uses the real
+// (no camera, and no vivid, v4l2loopback or CUSE: docs/design.md §4). The double uses the real
 // linux/videodev2.h structures and ioctl numbers and plays the driver's side of the sequence
 // (see v4l2_fake_driver.h); v4l2_real_device_test.cc runs the same backend against a real
 // /dev/video* when one exists.

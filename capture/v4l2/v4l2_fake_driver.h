@@ -1,8 +1,8 @@
 // TESTS ONLY. A test double of a V4L2 capture driver at the V4l2Device boundary.
 //
 // It is a double because no real V4L2 peer can run on the development and CI machines: there
-// is no camera, and neither vivid, v4l2loopback nor CUSE is available (DESIGN.md §4). It speaks
-// the real linux/videodev2.h structures and ioctl numbers and plays the sequence as a
+// is no camera, and neither vivid, v4l2loopback nor CUSE is available (docs/design.md §4). It
+// speaks the real linux/videodev2.h structures and ioctl numbers and plays the sequence as a
 // vb2-based driver such as uvcvideo does: QUERYCAP, ENUM_FMT, G/S/TRY_FMT (sizes rounded to
 // what the "sensor" allows, rows padded, EINVAL for a format it does not have, as older drivers
 // answer), ENUM_FRAMEINTERVALS, G/S_PARM (the nearest listed interval), QUERYCTRL, G/S_CTRL,

@@ -3,7 +3,7 @@
 "use strict";
 
 const $ = (id) => document.getElementById(id);
-// ~10 updates a second (issue 6); the next request leaves only when the last has answered.
+// ~10 updates a second; the next request leaves only when the last has answered.
 const REFRESH_MS = 100;
 let latest = null;
 

@@ -1,6 +1,6 @@
 """omnipolar.calib.fit_rim on synthetic images with known truth and on the real sets.
 
-Real-set truth was measured by hand (helper "rim", for issue 6): at 9-16 places round the rim
+Real-set truth was measured by hand: at 9-16 places round the rim
 where it is clearly visible I printed the grey profile along the image row (or column) that
 crosses it, read off the two plateau levels by eye, and took the pixel position where the
 profile passes half-way between them, interpolating between the two pixels either side. A

@@ -1,5 +1,5 @@
 // A network namespace of the test's own, holding only `lo` (up), so that GigE Vision traffic in
-// tests goes to 127.0.0.1 of a network no one else uses (DESIGN.md §4).
+// tests goes to 127.0.0.1 of a network no one else uses (docs/design.md §4).
 //
 // Enter() runs `ip netns add omnipolar-<random>` and `ip -n <name> link set lo up`, moves the
 // calling thread into the namespace (setns), then removes the name at once (`ip netns del`): the
