@@ -2,6 +2,6 @@
 
 import sys
 
-from .cli import main
+from omnipolar.app.cli import main
 
-sys.exit(main())
+sys.exit(main(["serve", *sys.argv[1:]]))

@@ -404,7 +404,7 @@ def build_router(ctx) -> APIRouter:
     def get_job(job_id: IdPath) -> dict:
         job = ctx.jobs.get(job_id)
         if job is None:
-            raise NotFound(f"no job {job_id} (jobs are kept in memory until a restart)")
+            raise NotFound(f"no job {job_id}")
         return job
 
     @api.get(

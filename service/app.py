@@ -50,13 +50,14 @@ class Context:
         self.devices = Devices(
             settings.camera_uri, settings.rig_url, settings.home_on_start, lab=lab
         )
-        self.jobs = Jobs(settings.pair_workers)
+        self.jobs = Jobs(settings.pair_workers, hold_until=settings.test_hold_jobs)
         self.pairs: Pairs | None = None
         self.feed = LiveFeed(
             self._live_image, self._model_rim, settings.stream_fps, settings.stream_width_px
         )
         self.guard = token_guard(settings.token)
         self.closing = False
+        self.start_error: Exception | None = None  # why start() failed, for the CLI
         self._rim = (None, None)  # (calibration id, rim pixels)
 
     def start(self) -> None:
@@ -71,10 +72,14 @@ class Context:
                 lab = self.devices.lab
                 source = (
                     "sim model (exact)"
-                    if getattr(lab, "simulated_camera", False)
+                    if lab.simulated_camera
                     else "device default (nominal, not calibrated)"
                 )
                 self.store.add_calibration(camera_id, camera_to_model(lab.camera), source)
+        # After the lab: a pair queued before a restart gets the rig's motion like any other.
+        resumed = self.jobs.start(self.store, self.pairs.compute)
+        if resumed:
+            log.warning("%d pair job(s) queued again from the store", resumed)
 
     def stop(self) -> None:
         self.closing = True
@@ -103,7 +108,12 @@ def create_app(settings: Settings | None = None, *, lab=None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
-        await run_in_threadpool(ctx.start)
+        try:
+            await run_in_threadpool(ctx.start)
+        except (ValueError, OSError) as error:  # the store is busy or of a newer schema
+            ctx.start_error = error
+            await run_in_threadpool(ctx.stop)
+            raise
         try:
             yield
         finally:

@@ -1,8 +1,9 @@
 """``omnipolar serve``: run the appliance (web page + API) until Ctrl-C.
 
-``register(subparsers)`` adds the command to the top-level CLI and sets ``run`` (alias
-``func``) on the parsed namespace; ``main(argv)`` runs it standalone
-(``python -m omnipolar.service``). Exit status: 0 stopped, 2 bad settings or port in use.
+``register(subparsers)`` adds the command to the top-level CLI (``omnipolar.app.cli``, which
+``python -m omnipolar.service`` runs too) and sets ``run`` (alias ``func``) on the parsed
+namespace. ``run`` raises ValueError (bad settings) or OSError (the port, the data folder); the
+top-level CLI reports them and exits with 2.
 """
 
 from __future__ import annotations
@@ -11,7 +12,6 @@ import argparse
 import os
 import socket
 import sys
-from collections.abc import Sequence
 
 TOKEN_VARIABLE = "OMNIPOLAR_TOKEN"
 DESCRIPTION = """\
@@ -42,18 +42,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     _configure(parser)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="omnipolar serve",
-        description=DESCRIPTION,
-        epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    _configure(parser)
-    args = parser.parse_args(argv)
-    return args.run(args)
 
 
 def _configure(parser: argparse.ArgumentParser) -> None:
@@ -95,10 +83,16 @@ def _configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--log-level", default="info", choices=("critical", "error", "warning", "info", "debug")
     )
+    # Test only (tests/service/test_job_restart.py): hold every job at "computing" until FILE
+    # exists, so that a test can kill the service at a known point. Not in --help.
+    parser.add_argument("--test-hold-jobs", default=None, metavar="FILE", help=argparse.SUPPRESS)
     parser.set_defaults(run=run, func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    """Serve until stopped. Bad settings raise ValueError with every reason; a port that cannot
+    be bound, or a store that cannot be opened, raises OSError naming it
+    (``omnipolar.app.cli.main`` reports both)."""
     from pydantic import ValidationError
 
     from .settings import Settings
@@ -114,20 +108,19 @@ def run(args: argparse.Namespace) -> int:
         options["data_dir"] = args.data
     if args.no_home:
         options["home_on_start"] = False
+    if args.test_hold_jobs:
+        options["test_hold_jobs"] = args.test_hold_jobs
     try:
         settings = Settings(**options)
     except ValidationError as error:
         reasons = "; ".join(e["msg"].removeprefix("Value error, ") for e in error.errors())
-        print(f"omnipolar serve: error: {reasons}", file=sys.stderr)
-        return 2
+        raise ValueError(reasons) from None
     try:
         sock = bind(settings.host, settings.port)
     except OSError as error:
-        print(
-            f"omnipolar serve: error: cannot listen on {settings.host}:{settings.port}: {error}",
-            file=sys.stderr,
-        )
-        return 2
+        raise OSError(
+            f"cannot listen on {settings.host}:{settings.port}: {error.strerror or error}"
+        ) from None
     serve(settings, sock, log_level=args.log_level)
     return 0
 
@@ -155,7 +148,8 @@ def url_of(settings, sock: socket.socket) -> str:
 
 
 def serve(settings, sock: socket.socket, log_level: str = "info") -> None:
-    """Run uvicorn on ``sock`` until Ctrl-C / SIGTERM; prints the URL once it listens."""
+    """Run uvicorn on ``sock`` until Ctrl-C / SIGTERM; prints the URL once it listens. If the
+    app does not start (the store is busy or of a newer schema), raises that error."""
     import uvicorn
 
     from .app import create_app
@@ -170,11 +164,10 @@ def serve(settings, sock: socket.socket, log_level: str = "info") -> None:
 
     async def startup(sockets=None):
         await original_startup(sockets=sockets)
-        print(url_of(settings, sock), flush=True)  # stdout: just the URL, for scripts
+        if not server.should_exit:
+            print(url_of(settings, sock), flush=True)  # stdout: just the URL, for scripts
 
     server.startup = startup
     server.run(sockets=[sock])
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    if app.state.ctx.start_error is not None:
+        raise app.state.ctx.start_error

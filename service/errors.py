@@ -4,6 +4,15 @@ sends may end as a 500."""
 
 from __future__ import annotations
 
+from omnipolar.capture import CaptureError
+from omnipolar.rig.errors import (
+    RigDisconnected,
+    RigError,
+    RigLimitError,
+    RigPositionUnknown,
+    RigTimeout,
+)
+
 
 class ServiceError(Exception):
     status_code = 400
@@ -39,29 +48,14 @@ def http_status_of(error: BaseException) -> int | None:
     """The status for an exception from the devices or the geometry; None: a bug (500)."""
     if isinstance(error, ServiceError):
         return error.status_code
-    try:
-        from omnipolar.rig.errors import (
-            RigDisconnected,
-            RigError,
-            RigLimitError,
-            RigPositionUnknown,
-            RigTimeout,
-        )
-    except ImportError:  # pragma: no cover - the rig layer ships with the service
-        RigError = ()  # noqa: N806
-    else:
-        if isinstance(error, RigPositionUnknown):
-            return 409
-        if isinstance(error, RigLimitError):
-            return 422
-        if isinstance(error, (RigDisconnected, RigTimeout)):
-            return 503
-        if isinstance(error, RigError):
-            return 409
-    try:
-        from omnipolar.capture import CaptureError
-    except ImportError:  # pragma: no cover
-        CaptureError = ()  # noqa: N806
+    if isinstance(error, RigPositionUnknown):
+        return 409
+    if isinstance(error, RigLimitError):
+        return 422
+    if isinstance(error, (RigDisconnected, RigTimeout)):
+        return 503
+    if isinstance(error, RigError):
+        return 409
     if isinstance(error, CaptureError):
         return 503
     if isinstance(error, ValueError):  # geometry's contract errors, pipeline.PairError

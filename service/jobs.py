@@ -1,116 +1,114 @@
-"""Long work (frame pairs) on worker threads, with progress a client can poll or follow.
+"""Long work (frame pairs) on worker threads, from a queue that survives the process.
 
-A job has a state (queued, running, done, failed), the stage it is in, a progress fraction
-that only grows, and a message when it failed. Jobs live in memory: the lasting record is the
-pair row in the store, which a restart marks failed if its job was cut short.
+A job is a row of the store (``Store.create_pair`` makes it with its pair): its state (queued,
+computing, done, failed), the stage it is in, a progress fraction that only grows within an
+attempt, its attempts and the message when it failed. Workers take queued jobs in order;
+``Store.claim_job`` makes an attempt exclusive and only that attempt may write the result, so
+a pair is never computed into two results. A job that was computing when the service died is
+queued again when the store opens (``Store.recover``) and ``start`` queues it to the workers:
+it is recomputed from its stored request and frames. What lives in memory is only the version
+counter that wakes the clients that follow a job (polling or server-sent events).
 """
 
 from __future__ import annotations
 
 import logging
 import threading
-import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
-
-from .store import new_id
+from pathlib import Path
 
 log = logging.getLogger("omnipolar.service")
-KEEP_FINISHED = 1000  # finished jobs remembered for polling
+HOLD_POLL_S = 0.05  # test only: how often a held job looks for its release file
+
+Report = Callable[[str, float], None]
 
 
-class Job:
-    def __init__(self, kind: str, subject_id: str) -> None:
-        self.id = new_id()
-        self.kind = kind
-        self.subject_id = subject_id
-        self.state = "queued"
-        self.stage = "queued"
-        self.progress = 0.0
-        self.error: str | None = None
-        self.created_ns = time.time_ns()
-        self.finished_ns: int | None = None
-        self.version = 0
-
-    def as_dict(self) -> dict:
-        return {
-            "id": self.id,
-            "kind": self.kind,
-            "subject_id": self.subject_id,
-            "state": self.state,
-            "stage": self.stage,
-            "progress": self.progress,
-            "error": self.error,
-            "created_ns": self.created_ns,
-            "finished_ns": self.finished_ns,
-        }
+class _Stopping(Exception):
+    """The service is stopping: leave the job to the next start."""
 
 
 class Jobs:
-    """Runs ``work(report)`` for each job; ``report(stage, progress)`` records its progress."""
+    """Runs ``compute(job, report) -> result`` for each job on ``workers`` threads;
+    ``report(stage, progress)`` records its progress.
 
-    def __init__(self, workers: int) -> None:
+    ``hold_until`` (test only): every attempt, once computing, waits until that file exists,
+    so that a test can kill the service while a job is computing."""
+
+    def __init__(self, workers: int, hold_until: Path | None = None) -> None:
         self._pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="pair")
-        self._jobs: dict[str, Job] = {}
+        self._hold_until = hold_until
+        self._store = None
+        self._compute = None
+        self._versions: dict[str, int] = {}
         self._cond = threading.Condition()
+        self._stopping = threading.Event()
 
-    def submit(self, kind: str, subject_id: str, work, on_error) -> Job:
-        job = Job(kind, subject_id)
-        with self._cond:
-            self._jobs[job.id] = job
-            self._forget_old()
-        self._pool.submit(self._run, job, work, on_error)
-        return job
+    def start(self, store, compute: Callable[[dict, Report], dict]) -> int:
+        """Serve ``store``'s jobs with ``compute``; queues the jobs left queued (by a restart,
+        or by an earlier stop). Returns how many."""
+        self._store = store
+        self._compute = compute
+        waiting = store.queued_jobs()
+        for job_id in waiting:
+            self.submit(job_id)
+        return len(waiting)
+
+    def submit(self, job_id: str) -> None:
+        """Queue a job already recorded in the store (queued)."""
+        self._pool.submit(self._run, job_id)
 
     def get(self, job_id: str) -> dict | None:
-        with self._cond:
-            job = self._jobs.get(job_id)
-            return None if job is None else job.as_dict()
+        return self._store.get_job(job_id)
 
     def wait_change(self, job_id: str, version: int, timeout_s: float) -> tuple[int, dict | None]:
-        """(version, job) once the job changed past ``version`` or after ``timeout_s``."""
+        """(version, job) once the job changed past ``version`` or after ``timeout_s``; a
+        ``version`` below 0 answers at once."""
         with self._cond:
-            job = self._jobs.get(job_id)
-            if job is None:
-                return version, None
-            self._cond.wait_for(lambda: job.version > version, timeout_s)
-            return job.version, job.as_dict()
+            self._cond.wait_for(lambda: self._versions.get(job_id, 0) > version, timeout_s)
+            seen = self._versions.get(job_id, 0)
+        return seen, self._store.get_job(job_id)
 
     def close(self) -> None:
+        """Finish the job computing now; the queued ones stay queued in the store."""
+        self._stopping.set()
         self._pool.shutdown(wait=True, cancel_futures=True)
 
-    def _update(self, job: Job, **fields) -> None:
+    def _changed(self, job_id: str) -> None:
         with self._cond:
-            for name, value in fields.items():
-                setattr(job, name, value)
-            job.version += 1
+            self._versions[job_id] = self._versions.get(job_id, 0) + 1
             self._cond.notify_all()
 
-    def _run(self, job: Job, work, on_error) -> None:
-        def report(stage: str, progress: float) -> None:
-            self._update(
-                job, state="running", stage=stage, progress=max(job.progress, min(1.0, progress))
-            )
+    def _hold(self) -> None:
+        while not self._hold_until.exists():
+            if self._stopping.wait(HOLD_POLL_S):
+                raise _Stopping
 
-        report("starting", 0.0)
+    def _run(self, job_id: str) -> None:
+        if self._stopping.is_set():
+            return
+        job = self._store.claim_job(job_id)
+        if job is None:  # done, failed or taken already
+            return
+        attempt = job["attempts"]
+        self._changed(job_id)
+
+        def report(stage: str, progress: float) -> None:
+            self._store.report_job(job_id, attempt, stage, progress)
+            self._changed(job_id)
+
         try:
-            work(report)
+            if self._hold_until is not None:
+                self._hold()
+            result = self._compute(job, report)
+            self._store.finish_job(job_id, attempt, result)
+        except _Stopping:
+            return  # still computing in the store: the next start queues it again
         except Exception as error:
             message = str(error) or type(error).__name__
             if not isinstance(error, ValueError):
-                log.exception("job %s failed", job.id)
+                log.exception("job %s failed", job_id)
                 message = f"{type(error).__name__}: {message}"
-            try:
-                on_error(message)
-            finally:
-                self._update(
-                    job, state="failed", stage="failed", error=message, finished_ns=time.time_ns()
-                )
-            return
-        self._update(job, state="done", stage="done", progress=1.0, finished_ns=time.time_ns())
-
-    def _forget_old(self) -> None:
-        finished = [j for j in self._jobs.values() if j.finished_ns is not None]
-        for job in sorted(finished, key=lambda j: j.finished_ns)[: -KEEP_FINISHED or None]:
-            if len(self._jobs) <= KEEP_FINISHED:
-                break
-            del self._jobs[job.id]
+            self._store.fail_job(job_id, attempt, message)
+        finally:
+            self._changed(job_id)

@@ -1,6 +1,8 @@
 """Frame pairs: checking a request, computing E and the conics (omnipolar.pipeline) on a job,
 and the epipolar conic and arc of a clicked pixel. The geometry is the library's; this module
-only finds the frames, the cameras and the rig's motion that go with a pair."""
+only finds the frames, the cameras and the rig's motion that go with a pair. A pair is
+computed from what the store holds (its request, its frames, their calibrations), so a job
+queued again after a restart computes the same pair."""
 
 from __future__ import annotations
 
@@ -11,11 +13,12 @@ from dataclasses import dataclass
 import numpy as np
 
 import omnipolar as op
+from omnipolar import pipeline
 from omnipolar.metrics import angle_deg as direction_error_deg
 from omnipolar.metrics import rotation_error_deg
 
 from .cameras import camera_from_model
-from .errors import Conflict, DeviceUnavailable, NotFound, Unprocessable
+from .errors import Conflict, NotFound, Unprocessable
 from .jsonable import jsonable, polyline_json
 
 CACHE_PAIRS = 64
@@ -97,35 +100,31 @@ class Pairs:
                 )
             _check_inside(u_a, frame_a, "matches.u_a")
             _check_inside(u_b, frame_b, "matches.u_b")
-        try:
-            from omnipolar import pipeline
-        except ImportError as error:
-            raise DeviceUnavailable(f"the pair pipeline is not installed ({error})") from None
         request = {
             "frame_a": frame_a_id,
             "frame_b": frame_b_id,
             "points": points,
             "matches": matches,
         }
-        pair = self._store.create_pair(session_id, frame_a_id, frame_b_id, request)
+        pair, job = self._store.create_pair(session_id, frame_a_id, frame_b_id, request)
+        self._jobs.submit(job["id"])
+        return pair, job
 
-        def work(report) -> None:
-            self._compute(pipeline, pair["id"], frame_a, frame_b, cameras, points, matches, report)
-
-        def failed(message: str) -> None:
-            self._store.set_pair_state(pair["id"], "failed", error=message)
-
-        job = self._jobs.submit("pair", pair["id"], work, failed)
-        return pair, job.as_dict()
-
-    def _compute(
-        self, pipeline, pair_id, frame_a, frame_b, cameras, points, matches, report
-    ) -> None:
-        self._store.set_pair_state(pair_id, "running")
+    def compute(self, job: dict, report) -> dict:
+        """The job's pair, computed from its stored request and frames: the result to store.
+        ``report(stage, progress)`` follows the pipeline's stages."""
+        pair = self._store.get_pair(job["subject_id"])
+        request = pair["request"]
+        frames = [self._store.get_frame(pair["frame_a"]), self._store.get_frame(pair["frame_b"])]
+        cameras = [self.camera_of(f) for f in frames]
+        for frame, camera in zip(frames, cameras):
+            if camera is None:
+                raise ValueError(f"camera {frame['camera_id']!r} has no calibration any more")
         report("loading frames", 0.05)
-        image_a = self._store.frame_image(frame_a["id"])
-        image_b = self._store.frame_image(frame_b["id"])
+        image_a = self._store.frame_image(frames[0]["id"])
+        image_b = self._store.frame_image(frames[1]["id"])
         report("features", 0.15)
+        matches, points = request.get("matches"), request.get("points")
         manual = None
         if matches is not None:
             manual = (
@@ -143,8 +142,8 @@ class Pairs:
         ).to_dict()
         report("storing", 0.9)
         result = jsonable(result)
-        result["rig"] = self._rig_truth(frame_a, frame_b, result)
-        self._store.set_pair_state(pair_id, "done", result=result)
+        result["rig"] = self._rig_truth(frames[0], frames[1], result)
+        return result
 
     def _rig_truth(self, frame_a: dict, frame_b: dict, result: dict) -> dict | None:
         """The motion the rig reports between the two frames, and the estimate's errors."""

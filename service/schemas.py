@@ -13,6 +13,9 @@ from omnipolar.cameras import CAMERA_MODELS
 
 from .store import ID_PATTERN
 
+# A pair's and its job's state: queued (waiting for a worker, also after a restart),
+# computing, done, failed.
+JobState = Literal["queued", "computing", "done", "failed"]
 Id = Annotated[str, Field(pattern=ID_PATTERN, description="an id: 32 lowercase hex digits")]
 Pixel = Annotated[
     list[float],
@@ -123,9 +126,10 @@ class SessionOut(BaseModel):
 
 class PairSummary(BaseModel):
     id: str
+    job_id: str = Field(description="the job computing it (GET /api/jobs/{job_id})")
     frame_a: str
     frame_b: str
-    state: Literal["queued", "running", "done", "failed"]
+    state: JobState
     error: str | None
     created_ns: int
     finished_ns: int | None
@@ -166,11 +170,19 @@ class JobOut(BaseModel):
     id: str
     kind: str = Field(description="'pair'")
     subject_id: str = Field(description="the pair this job computes")
-    state: Literal["queued", "running", "done", "failed"]
+    state: JobState
     stage: str = Field(description="what it is doing now")
-    progress: float = Field(ge=0, le=1, description="fraction done, 0..1 (never decreases)")
+    progress: float = Field(
+        ge=0, le=1, description="fraction done, 0..1 (never decreases within an attempt)"
+    )
+    attempts: int = Field(
+        ge=0,
+        description="attempts started; a job computing when the service stopped is queued "
+        "again at the next start and computed anew",
+    )
     error: str | None
     created_ns: int
+    started_ns: int | None = Field(description="when the current attempt started, ns")
     finished_ns: int | None
 
 
@@ -181,10 +193,11 @@ class PairCreated(BaseModel):
 
 class PairOut(BaseModel):
     id: str
+    job_id: str = Field(description="the job computing it (GET /api/jobs/{job_id})")
     session_id: str
     frame_a: str
     frame_b: str
-    state: Literal["queued", "running", "done", "failed"]
+    state: JobState
     error: str | None
     request: dict[str, Any]
     result: dict[str, Any] | None = Field(

@@ -61,6 +61,11 @@ class Settings(BaseModel):
     stream_fps: float = Field(10.0, gt=0, le=60, description="live stream frames per second")
     stream_width_px: int = Field(512, ge=64, le=4096, description="width of live stream frames")
     pair_workers: int = Field(1, ge=1, le=8, description="threads computing frame pairs")
+    test_hold_jobs: Path | None = Field(
+        None,
+        description="test only: every job, once computing, waits until this file exists "
+        "(so that a test can kill the service at that point)",
+    )
 
     @model_validator(mode="after")
     def _token_off_loopback(self) -> Settings:

@@ -75,9 +75,9 @@ def main(data_dir: str, first: int, window: str | None, count: int) -> None:
         )
         print(f"frame {index} {frame['id']}", flush=True)
         if previous is not None:
-            pair = store.create_pair(session["id"], previous, frame["id"], {"index": index})
-            store.set_pair_state(pair["id"], "running")
-            store.set_pair_state(pair["id"], "done", result=pair_result(index))
+            pair, job = store.create_pair(session["id"], previous, frame["id"], {"index": index})
+            job = store.claim_job(job["id"])
+            store.finish_job(job["id"], job["attempts"], pair_result(index))
             print(f"pair {index} {pair['id']}", flush=True)
         previous = frame["id"]
         index += 1

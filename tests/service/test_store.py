@@ -1,5 +1,6 @@
 """The store on its own: rows refer only to complete files, recovery removes what a dead
-process leaves, one process per data folder."""
+process leaves and queues its jobs again, a job's attempt is exclusive and only it writes the
+result, one process per data folder."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import numpy as np
 import pytest
 
 from omnipolar.service.files import TEMP_PREFIX, write_atomic
-from omnipolar.service.store import Store, StoreBusy, valid_id
+from omnipolar.service.store import MAX_ATTEMPTS, Store, StoreBusy, valid_id
 
 
 def gradient(height: int, width: int, seed: int) -> np.ndarray:
@@ -48,32 +49,31 @@ def test_journal_is_wal_and_sync_full(tmp_path):
     db.close()
 
 
-def test_recover_removes_temp_and_orphan_files_and_fails_running_pairs(tmp_path):
+def two_frames(store: Store, session_id: str, seed: int = 2) -> list[dict]:
+    return [
+        store.add_frame(
+            session_id,
+            gradient(32, 32, seed + k),
+            role="AB"[k],
+            camera_id="c",
+            calibration_id=None,
+            position=None,
+            timestamp_ns=None,
+            source="upload",
+        )
+        for k in range(2)
+    ]
+
+
+def test_recover_removes_temp_and_orphan_files_and_queues_computing_jobs_again(tmp_path):
     store = Store(tmp_path)
     session = store.create_session("s")
-    kept = store.add_frame(
-        session["id"],
-        gradient(32, 32, 2),
-        role="A",
-        camera_id="c",
-        calibration_id=None,
-        position=None,
-        timestamp_ns=None,
-        source="upload",
-    )
-    other = store.add_frame(
-        session["id"],
-        gradient(32, 32, 3),
-        role="B",
-        camera_id="c",
-        calibration_id=None,
-        position=None,
-        timestamp_ns=None,
-        source="upload",
-    )
-    pair = store.create_pair(session["id"], kept["id"], other["id"], {})
-    store.set_pair_state(pair["id"], "running")
-    store.close()
+    kept, other = two_frames(store, session["id"])
+    pair, job = store.create_pair(session["id"], kept["id"], other["id"], {"x": 1})
+    waiting, _ = store.create_pair(session["id"], other["id"], kept["id"], {"x": 2})
+    claimed = store.claim_job(job["id"])
+    store.report_job(job["id"], claimed["attempts"], "features", 0.4)
+    store.close()  # as a kill would leave it: one job computing, one queued
     # What a process killed mid-write leaves: a temp file, and a complete file whose row never
     # committed (killed between the rename and the commit).
     (tmp_path / "frames" / f"{TEMP_PREFIX}dead-frame.png").write_bytes(b"\x89PNG half")
@@ -81,12 +81,72 @@ def test_recover_removes_temp_and_orphan_files_and_fails_running_pairs(tmp_path)
     write_atomic(orphan, b"complete but never committed")
 
     store = Store(tmp_path)
-    assert store.recovered == {"temp_files": 1, "orphan_files": 1, "interrupted_pairs": 1}
+    assert store.recovered == {
+        "temp_files": 1,
+        "orphan_files": 1,
+        "requeued_jobs": 1,
+        "abandoned_jobs": 0,
+        "queued_jobs": 2,
+    }
     assert sorted(p.name for p in (tmp_path / "frames").iterdir()) == sorted(
         f"{f['id']}.png" for f in (kept, other)
     )
-    assert store.get_pair(pair["id"])["state"] == "failed"
-    assert "interrupted" in store.get_pair(pair["id"])["error"]
+    again = store.get_job(job["id"])
+    assert (again["state"], again["stage"], again["progress"]) == ("queued", "queued", 0.0)
+    assert again["attempts"] == 1 and again["error"] is None
+    assert store.get_pair(pair["id"])["state"] == "queued"
+    assert store.get_pair(waiting["id"])["state"] == "queued"
+    assert store.queued_jobs() == [job["id"], store.job_of_pair(waiting["id"])["id"]]
+    assert store.verify() == []
+    store.close()
+
+
+def test_a_job_interrupted_max_attempts_times_fails_instead_of_looping(tmp_path):
+    """A pair that kills the service each time it is computed must not kill it at every start."""
+    store = Store(tmp_path)
+    session = store.create_session("s")
+    a, b = two_frames(store, session["id"])
+    pair, job = store.create_pair(session["id"], a["id"], b["id"], {})
+    for attempt in range(1, MAX_ATTEMPTS + 1):
+        assert store.claim_job(job["id"])["attempts"] == attempt
+        store.close()  # killed while computing
+        store = Store(tmp_path)
+        expected = "queued" if attempt < MAX_ATTEMPTS else "failed"
+        assert store.get_job(job["id"])["state"] == expected, attempt
+    assert store.recovered["abandoned_jobs"] == 1 and store.recovered["queued_jobs"] == 0
+    failed = store.get_pair(pair["id"])
+    assert failed["state"] == "failed" and f"interrupted {MAX_ATTEMPTS} times" in failed["error"]
+    assert store.get_job(job["id"])["error"] == failed["error"]
+    assert store.verify() == []
+    store.close()
+
+
+def test_an_attempt_is_exclusive_and_only_it_writes_the_result(tmp_path):
+    store = Store(tmp_path)
+    session = store.create_session("s")
+    a, b = two_frames(store, session["id"])
+    pair, job = store.create_pair(session["id"], a["id"], b["id"], {})
+    first = store.claim_job(job["id"])
+    assert first["state"] == "computing" and first["attempts"] == 1
+    assert store.get_pair(pair["id"])["state"] == "computing"
+    assert store.claim_job(job["id"]) is None  # a second worker gets nothing
+    store.close()
+    store = Store(tmp_path)  # restart: queued again, attempt 2
+    second = store.claim_job(job["id"])
+    assert second["attempts"] == 2
+    with pytest.raises(ValueError, match="not computing attempt 1"):
+        store.finish_job(job["id"], 1, {"E": "stale"})  # the interrupted attempt's result
+    store.report_job(job["id"], 2, "features", 0.5)
+    store.report_job(job["id"], 2, "late report", 0.3)  # progress never goes back
+    assert store.get_job(job["id"])["progress"] == 0.5
+    store.finish_job(job["id"], 2, {"E": "fresh"})
+    done = store.get_pair(pair["id"])
+    assert (done["state"], done["result"], done["error"]) == ("done", {"E": "fresh"}, None)
+    assert store.get_job(job["id"])["state"] == "done"
+    assert store.get_job(job["id"])["progress"] == 1.0
+    with pytest.raises(ValueError, match="not computing"):
+        store.finish_job(job["id"], 2, {"E": "twice"})  # done once, never twice
+    assert store.get_pair(pair["id"])["result"] == {"E": "fresh"}
     assert store.verify() == []
     store.close()
 
@@ -135,21 +195,11 @@ def test_frame_paths_come_from_ids_only(tmp_path, bad):
 def test_results_refuse_nan(tmp_path):
     store = Store(tmp_path)
     session = store.create_session("s")
-    frames = [
-        store.add_frame(
-            session["id"],
-            gradient(16, 16, k),
-            role="",
-            camera_id="c",
-            calibration_id=None,
-            position=None,
-            timestamp_ns=None,
-            source="upload",
-        )
-        for k in (5, 6)
-    ]
-    pair = store.create_pair(session["id"], frames[0]["id"], frames[1]["id"], {})
+    a, b = two_frames(store, session["id"], seed=5)
+    pair, job = store.create_pair(session["id"], a["id"], b["id"], {})
+    attempt = store.claim_job(job["id"])["attempts"]
     with pytest.raises(ValueError):
-        store.set_pair_state(pair["id"], "done", result={"E": float("nan")})
-    assert store.get_pair(pair["id"])["state"] == "queued"
+        store.finish_job(job["id"], attempt, {"E": float("nan")})
+    assert store.get_pair(pair["id"])["state"] == "computing"  # nothing written
+    assert store.get_pair(pair["id"])["result"] is None
     store.close()
