@@ -14,9 +14,17 @@ import pytest
 from service_harness import TEST_WATCHDOG_S, RunningServer, start_server, wait_job
 
 
+def pytest_configure(config) -> None:
+    config.addinivalue_line(
+        "markers", "watchdog(seconds): this test's bound instead of TEST_WATCHDOG_S"
+    )
+
+
 @pytest.fixture(autouse=True)
-def watchdog() -> Iterator[None]:
-    faulthandler.dump_traceback_later(TEST_WATCHDOG_S, exit=True)
+def watchdog(request) -> Iterator[None]:
+    """A hung test fails the run (with every thread's traceback) instead of holding CI."""
+    marker = request.node.get_closest_marker("watchdog")
+    faulthandler.dump_traceback_later(marker.args[0] if marker else TEST_WATCHDOG_S, exit=True)
     yield
     faulthandler.cancel_dump_traceback_later()
 

@@ -5,6 +5,10 @@ test folders run in the same pytest session."""
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -67,12 +71,65 @@ def start_server(data_dir: Path, lab=None, **settings) -> RunningServer:
     return RunningServer(Settings(data_dir=data_dir, **settings), lab=lab)
 
 
-def wait_job(client: httpx.Client, job_id: str, timeout_s: float = PAIR_TIMEOUT_S) -> dict:
+def follow_job(
+    client: httpx.Client, job_id: str, states: tuple[str, ...], timeout_s: float = PAIR_TIMEOUT_S
+) -> dict:
+    """The first state of the job in ``states``, read from its server-sent events (the server
+    sends one at every change, and at least every 5 s): an event, not a poll; fails past
+    ``timeout_s``."""
     deadline = time.monotonic() + timeout_s
     while True:
+        with client.stream("GET", f"/api/jobs/{job_id}/events") as stream:
+            assert stream.status_code == 200, stream.read()
+            for line in stream.iter_lines():
+                if line.startswith("data:"):
+                    job = json.loads(line[5:])
+                    if job["state"] in states:
+                        return job
+                if time.monotonic() > deadline:
+                    pytest.fail(f"job {job_id} not {states} within {timeout_s} s: {line}")
+        # The stream ends once the job is done or failed; anything else is a failure above.
         job = client.get(f"/api/jobs/{job_id}").json()
-        if job["state"] in ("done", "failed"):
+        if job["state"] in states:
             return job
-        if time.monotonic() > deadline:
-            pytest.fail(f"job {job_id} not finished within {timeout_s} s: {job}")
-        time.sleep(0.05)
+        pytest.fail(f"job {job_id} ended {job['state']}, not {states}: {job['error']}")
+
+
+def wait_job(client: httpx.Client, job_id: str, timeout_s: float = PAIR_TIMEOUT_S) -> dict:
+    """The job once done or failed."""
+    return follow_job(client, job_id, ("done", "failed"), timeout_s)
+
+
+def subprocess_env() -> dict:
+    """This test's environment, with its omnipolar (its sys.path) for a child Python."""
+    return dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+
+
+def start_service_process(data_dir: Path, *options: str) -> tuple[subprocess.Popen, str]:
+    """``python -m omnipolar.service`` on a free port of 127.0.0.1: (process, base URL), once
+    it listens (it prints its URL then)."""
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "omnipolar.service",
+            "--port",
+            "0",
+            "--data",
+            str(data_dir),
+            "--camera",
+            TEST_CAMERA_URI,
+            "--log-level",
+            "warning",
+            *options,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=subprocess_env(),
+    )
+    url = process.stdout.readline().strip()
+    if not url.startswith("http://127.0.0.1:"):
+        process.kill()
+        pytest.fail(f"the service did not start: {process.stderr.read()}")
+    return process, url.rstrip("/")

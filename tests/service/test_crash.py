@@ -13,7 +13,6 @@ that were written, every acknowledged frame and result present, no temporary fil
 
 from __future__ import annotations
 
-import os
 import random
 import signal
 import subprocess
@@ -24,7 +23,8 @@ from pathlib import Path
 
 import httpx
 import numpy as np
-from service_harness import TEST_CAMERA_URI
+import pytest
+from service_harness import start_service_process, subprocess_env
 
 from omnipolar.service.files import TEMP_PREFIX
 from omnipolar.service.store import Store
@@ -36,12 +36,9 @@ from crash_writer import frame_pixels, pair_result  # noqa: E402
 KILLS = 16  # rounds of the store loop, ~0.5 s each
 KILL_AFTER_S = (0.0, 0.3)  # the loop commits a frame every ~10-30 ms: many states hit
 SEED = 20250705
-
-
-def _env() -> dict:
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p)  # this test's omnipolar
-    return env
+# Sixteen processes started and killed, or two service starts: seconds on an idle machine; the
+# bound (a hang detector, not a speed) is for one whose cores are all taken by other work.
+CRASH_WATCHDOG_S = 600.0
 
 
 def _check_store(data_dir: Path, frames: dict[str, int], pairs: dict[str, int]) -> dict:
@@ -74,7 +71,7 @@ def _kill_round(
     if target != "random":
         arguments += [target, str(rng.randrange(3))]  # not always the first frame's window
     victim = subprocess.Popen(
-        arguments, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env()
+        arguments, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=subprocess_env()
     )
     lines = []
     assert victim.stdout.readline().strip() == "ready", victim.stderr.read()
@@ -99,6 +96,7 @@ def _kill_round(
             pairs[item_id] = int(index)
 
 
+@pytest.mark.watchdog(CRASH_WATCHDOG_S)
 def test_store_survives_kill_9_at_random_moments(tmp_path):
     rng = random.Random(SEED)
     frames: dict[str, int] = {}
@@ -115,33 +113,9 @@ def test_store_survives_kill_9_at_random_moments(tmp_path):
     assert len(frames) >= len(targets) // 2, f"only {len(frames)} frames (seed {SEED})"
 
 
-def _start_service(data_dir: Path) -> tuple[subprocess.Popen, str]:
-    process = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "omnipolar.service",
-            "--port",
-            "0",
-            "--data",
-            str(data_dir),
-            "--camera",
-            TEST_CAMERA_URI,
-            "--log-level",
-            "warning",
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=_env(),
-    )
-    url = process.stdout.readline().strip()
-    assert url.startswith("http://127.0.0.1:"), process.stderr.read()
-    return process, url.rstrip("/")
-
-
+@pytest.mark.watchdog(CRASH_WATCHDOG_S)
 def test_service_killed_mid_capture_keeps_every_acknowledged_frame(tmp_path):
-    process, url = _start_service(tmp_path)
+    process, url = start_service_process(tmp_path)
     acknowledged: list[str] = []
     with httpx.Client(base_url=url, timeout=10.0) as client:
         session = client.post("/api/sessions", json={"name": "kill"}).json()
@@ -154,21 +128,23 @@ def test_service_killed_mid_capture_keeps_every_acknowledged_frame(tmp_path):
                     )
                     if answer.status_code == 201:
                         acknowledged.append(answer.json()["id"])
+                        if len(acknowledged) >= 3:
+                            three_stored.set()
             except httpx.HTTPError:
                 return  # the server died under us
 
+        three_stored = threading.Event()
         worker = threading.Thread(target=capture_forever, daemon=True)
         worker.start()
-        deadline = time.monotonic() + 20.0
-        while len(acknowledged) < 3 and time.monotonic() < deadline:
-            time.sleep(0.01)
+        assert three_stored.wait(timeout=40.0), "the service stored no 3 frames"
+        # A random moment of the capture loop (not a wait for anything): where the kill lands.
         time.sleep(random.Random(SEED).uniform(0.0, 0.2))
         process.send_signal(signal.SIGKILL)
         process.wait(timeout=10)
         worker.join(timeout=10)
     assert len(acknowledged) >= 3
 
-    process, url = _start_service(tmp_path)
+    process, url = start_service_process(tmp_path)
     try:
         with httpx.Client(base_url=url, timeout=10.0) as client:
             stored = client.get(f"/api/sessions/{session['id']}").json()["frames"]

@@ -32,6 +32,7 @@ PAIRS = MANIFEST["pairs"]
 # test_api's uploads) catch a wrong convention or a pair computed from the wrong request.
 ROTATION_TOLERANCE_DEG = 0.3
 DIRECTION_TOLERANCE_DEG = 1.5
+SERVICE_WATCHDOG_S = 300.0  # a service start and three pairs, on a machine with busy cores
 
 
 def v1_copy(tmp_path: Path) -> Path:
@@ -182,6 +183,7 @@ def test_a_migration_that_fails_rolls_back_whole(tmp_path):
     assert "jobs" not in tables  # no half-made jobs table
 
 
+@pytest.mark.watchdog(SERVICE_WATCHDOG_S)
 def test_the_service_computes_the_pairs_v1_left_unfinished(tmp_path):
     """Opened by the real service: the three re-queued pairs are computed from their stored
     requests and frames (each to the motion its matches were made with), the done pair keeps
