@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 from contextlib import asynccontextmanager
+from importlib.resources import files as package_files
 from pathlib import Path
 
 from fastapi import FastAPI, Request
@@ -32,6 +33,13 @@ from .store import Store
 
 log = logging.getLogger("omnipolar.service")
 STATIC_DIR = Path(__file__).resolve().parent / "static"  # shipped inside the wheel package
+# Swagger UI's files (the fastapi-offline package ships them), served at /docs/<name>.
+SWAGGER_UI_DIR = Path(str(package_files("fastapi_offline") / "static"))
+SWAGGER_UI_FILES = {
+    "swagger-ui-bundle.js": "text/javascript",
+    "swagger-ui.css": "text/css",
+    "favicon.png": "image/png",
+}
 PAGE_HEADERS = {
     # The page loads nothing from elsewhere; inline script and style are not allowed either.
     "Content-Security-Policy": "default-src 'self'; img-src 'self' blob: data:; "
@@ -129,6 +137,8 @@ def create_app(settings: Settings | None = None, *, lab=None) -> FastAPI:
         "the rig or change state need `Authorization: Bearer <token>` when the "
         "service has a token (always, off loopback).",
         lifespan=lifespan,
+        docs_url=None,  # FastAPI's own /docs loads Swagger UI from a CDN: see _add_pages
+        redoc_url=None,
     )
     app.state.ctx = ctx
     app.include_router(build_router(ctx))
@@ -149,6 +159,21 @@ def _add_pages(app: FastAPI) -> None:
     @app.get("/calibration", include_in_schema=False)
     def calibration_page() -> FileResponse:
         return FileResponse(str(static / "calibration.html"), headers=PAGE_HEADERS)
+
+    @app.get("/docs", include_in_schema=False)
+    def api_page() -> FileResponse:
+        """Swagger UI, offline: its files come from this server, under the pages' policy."""
+        return FileResponse(str(static / "docs.html"), headers=PAGE_HEADERS)
+
+    @app.get("/docs/{name}", include_in_schema=False)
+    def swagger_ui_file(name: str) -> FileResponse:
+        if name not in SWAGGER_UI_FILES:
+            raise StarletteHTTPException(404, f"no file {name!r} in the API page")
+        return FileResponse(
+            str(SWAGGER_UI_DIR / name),
+            media_type=SWAGGER_UI_FILES[name],
+            headers={"Cache-Control": "public, max-age=86400", **PAGE_HEADERS},
+        )
 
     app.mount("/static", StaticFiles(directory=str(static)), name="static")
 

@@ -168,6 +168,10 @@ def serve(settings, sock: socket.socket, log_level: str = "info") -> None:
             print(url_of(settings, sock), flush=True)  # stdout: just the URL, for scripts
 
     server.startup = startup
-    server.run(sockets=[sock])
+    try:
+        server.run(sockets=[sock])
+    except SystemExit:  # uvicorn exits (status 3) when the app's startup failed
+        if app.state.ctx.start_error is None:
+            raise
     if app.state.ctx.start_error is not None:
         raise app.state.ctx.start_error

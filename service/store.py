@@ -8,7 +8,7 @@ committed, and ``recover()`` (run when the store opens) removes what such a deat
 temporary files and frame files whose row never committed, and puts the jobs that were
 computing back in the queue. One process owns a data folder at a time (a lock on ``lock``).
 
-The schema has a version (``PRAGMA user_version``, docs/design.md §4): opening a store of an
+The schema has a version (``PRAGMA user_version``, docs/design.md §9): opening a store of an
 older version migrates it, every step in one transaction (all or nothing); a store of a newer
 version is refused untouched. The jobs (pair computations) are rows: ``jobs`` holds the queue,
 each job's state (queued, computing, done, failed), stage, progress and attempts, and its pair

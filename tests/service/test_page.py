@@ -1,21 +1,41 @@
-"""The page in headless Chromium (Debian's, driven by Playwright) against a real server and the
-sim lab: load, capture A, move the rig, capture B, compute the pair, click a point in A and
-see its epipolar conic drawn in B with both epipoles. Saves a screenshot to the test's folder
-and to out/test-artifacts/page.png."""
+"""The pages in headless Chromium (Debian's, driven by Playwright) against a real server and the
+sim lab. The pair page: load, capture A, move the rig, capture B, compute the pair, click a
+point in A and see its epipolar conic drawn in B with both epipoles (a screenshot goes to the
+test's folder and to out/test-artifacts/page.png). The API page (/docs): Swagger UI renders
+every operation with no request leaving this server. Chromium and Playwright are installed by
+scripts/setup.sh: a missing one fails these tests."""
 
 from __future__ import annotations
 
+import json
 import shutil
 import time
+from pathlib import Path
+from urllib.parse import urlsplit
 
 import numpy as np
 import pytest
+from playwright.sync_api import sync_playwright
 from service_harness import ARTIFACTS, PAIR_TIMEOUT_S
 
 import omnipolar as op
 
-CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-playwright_api = pytest.importorskip("playwright.sync_api")
+CHROMIUM = Path(shutil.which("chromium") or "/usr/bin/chromium")
+# Chromium's own traffic off (component updates, safe browsing, metrics, field trials), so that
+# every request the tests see is the page's.
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-domain-reliability",
+    "--disable-client-side-phishing-detection",
+    "--disable-sync",
+    "--disable-default-apps",
+    "--no-first-run",
+    "--no-default-browser-check",
+    "--metrics-recording-only",
+    "--disable-field-trial-config",
+]
 
 
 def wait_js(page, expression: str, timeout_ms: float = 20000) -> None:
@@ -30,10 +50,10 @@ def wait_js(page, expression: str, timeout_ms: float = 20000) -> None:
 
 @pytest.fixture(scope="module")
 def browser():
-    if not shutil.which(CHROMIUM):
-        pytest.skip(f"no Chromium at {CHROMIUM} (apt-get install chromium)")
-    with playwright_api.sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+    if not CHROMIUM.is_file():
+        pytest.fail(f"no Chromium at {CHROMIUM}: scripts/setup.sh installs it (Debian's chromium)")
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
         yield browser
         browser.close()
 
@@ -110,3 +130,62 @@ def test_capture_compute_and_click_draws_the_conic(server, browser, tmp_path):
     shutil.copyfile(shot, ARTIFACTS / "page.png")
     assert shot.stat().st_size > 50000
     page.close()
+
+
+def test_docs_render_every_operation_offline(server, browser):
+    """/docs is Swagger UI with its files served by the app: it renders the API's operations
+    under the pages' Content-Security-Policy, and no request goes anywhere but this server."""
+    here = urlsplit(server.url).netloc
+    context = browser.new_context()
+    requested: list[str] = []
+    elsewhere: list[str] = []
+
+    def route(request_route) -> None:
+        url = request_route.request.url
+        requested.append(url)
+        if urlsplit(url).scheme in ("http", "https", "ws", "wss") and urlsplit(url).netloc != here:
+            elsewhere.append(url)
+            request_route.abort()  # recorded and refused: the test fails below
+        else:
+            request_route.continue_()
+
+    context.route("**/*", route)
+    page = context.new_page()
+    problems: list[str] = []
+    page.on("pageerror", lambda error: problems.append(f"page error: {error}"))
+    page.on(
+        "console",
+        lambda message: (
+            problems.append(f"console: {message.text}")
+            if message.type == "error"  # a CSP violation is reported here too
+            else None
+        ),
+    )
+    try:
+        page.goto(server.url + "/docs", wait_until="domcontentloaded")
+        page.wait_for_selector("body[data-ready=true]", timeout=20000)
+        page.wait_for_selector(".opblock", timeout=20000)
+        with server.client() as c:
+            spec = c.get("/openapi.json").json()
+        operations = sum(
+            1
+            for path in spec["paths"].values()
+            for method in path
+            if method in ("get", "post", "put")
+        )
+        assert page.locator(".opblock").count() == operations > 15
+        shown = page.locator(".opblock-summary-path").all_inner_texts()
+        assert "/api/pairs/{pair_id}/conic" in [t.replace("\u200b", "") for t in shown]
+        # Open one operation: its parameters come from the schema.
+        page.locator("#operations-pairs-pair_conic_api_pairs__pair_id__conic_get").click()
+        page.wait_for_selector(".parameters", timeout=10000)
+        names = page.locator(".parameters .parameter__name").all_inner_texts()
+        assert {n.split()[0].strip("*") for n in names} >= {"pair_id", "u", "v", "source"}
+        ARTIFACTS.mkdir(parents=True, exist_ok=True)
+        page.screenshot(path=str(ARTIFACTS / "docs.png"))
+    finally:
+        context.close()
+    assert elsewhere == [], elsewhere
+    assert problems == [], problems
+    assert any(u.endswith("/docs/swagger-ui-bundle.js") for u in requested), requested
+    assert any(u.endswith("/openapi.json") for u in requested), json.dumps(requested)

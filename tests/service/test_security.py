@@ -150,12 +150,20 @@ def test_cross_site_writes_are_refused_and_same_origin_ones_pass(server):
     assert read.status_code == 200 and "access-control-allow-origin" not in read.headers
 
 
-def test_the_page_loads_nothing_from_elsewhere(server):
+@pytest.mark.parametrize("path", ["/", "/calibration", "/docs"])
+def test_the_pages_load_nothing_from_elsewhere(server, path):
     with server.client() as c:
-        page = c.get("/")
-    policy = page.headers["content-security-policy"]
-    assert "default-src 'self'" in policy and "script-src 'self'" in policy
-    assert "http" not in page.text.replace('"http://www.w3.org', "")
+        page = c.get(path)
+        assert page.status_code == 200
+        policy = page.headers["content-security-policy"]
+        assert "default-src 'self'" in policy and "script-src 'self'" in policy
+        assert "http" not in page.text.replace('"http://www.w3.org', "")
+        if path == "/docs":  # Swagger UI's own files come from here, under the same policy
+            for name in ("swagger-ui-bundle.js", "swagger-ui.css"):
+                asset = c.get(f"/docs/{name}")
+                assert asset.status_code == 200 and len(asset.content) > 100_000, name
+                assert asset.headers["content-security-policy"] == policy
+            assert c.get("/docs/redoc.standalone.js").status_code == 404  # only what it uses
 
 
 def test_serve_binds_loopback_by_default_and_stops_cleanly(tmp_path):

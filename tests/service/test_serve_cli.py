@@ -119,8 +119,12 @@ def test_the_page_ships_inside_the_package():
         "style.css",
         "calibration.html",
         "calibration.js",
+        "docs.html",
+        "docs.js",
     ):
         assert (app.STATIC_DIR / name).is_file(), app.STATIC_DIR / name
+    for name in app.SWAGGER_UI_FILES:  # /docs's Swagger UI, from its package
+        assert (app.SWAGGER_UI_DIR / name).is_file(), app.SWAGGER_UI_DIR / name
 
 
 def test_the_listening_socket_says_tcp_so_responses_are_not_delayed():
