@@ -28,6 +28,9 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d)
 find_package(Ceres 2.1 REQUIRED)
+# Header-only; used privately by capture_replay (the recordings' sidecars), so consumers of the
+# installed package do not need it.
+find_package(nlohmann_json 3 REQUIRED)
 find_package(PkgConfig REQUIRED)
 
 # Hardware backends: each is ON when its library is found; a missing library turns it off with

@@ -1,11 +1,16 @@
 #include "capture/replay/frame_files.h"
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <algorithm>
-#include <cstdio>
+#include <cerrno>
+#include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
-#include <map>
+#include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
@@ -14,6 +19,7 @@ namespace omnipolar::capture {
 namespace {
 
 namespace fs = std::filesystem;
+using Json = nlohmann::json;
 
 std::string Stem(std::uint64_t index) {
   std::ostringstream out;
@@ -21,76 +27,106 @@ std::string Stem(std::uint64_t index) {
   return out.str();
 }
 
-// The JSON written here is one flat object of numbers, strings and booleans; the reader takes
-// exactly that and says what it could not read.
-std::string Quote(const std::string& s) {
-  std::string out = "\"";
-  for (char c : s) {
-    if (c == '"' || c == '\\') out += '\\';
-    if (static_cast<unsigned char>(c) < 0x20) continue;
-    out += c;
-  }
-  return out + "\"";
+Status SystemError(const std::string& what, const fs::path& path) {
+  return Status(ErrorCode::kIoError, what + " " + path.string() + ": " + std::strerror(errno));
 }
 
-Result<std::map<std::string, std::string>> ParseFlatJson(const std::string& text) {
-  std::map<std::string, std::string> values;
-  size_t i = text.find('{');
-  const auto fail = [&](const std::string& why) {
-    return Status(ErrorCode::kIoError,
-                  "sidecar is not the flat JSON object omnipolar writes: " + why);
-  };
-  if (i == std::string::npos) return fail("no '{'");
-  ++i;
-  const auto skip = [&] {
-    while (i < text.size() && std::isspace(text[i])) ++i;
-  };
-  const auto read_string = [&](std::string* out) {
-    if (text[i] != '"') return false;
-    for (++i; i < text.size() && text[i] != '"'; ++i) {
-      if (text[i] == '\\' && i + 1 < text.size()) ++i;
-      *out += text[i];
-    }
-    ++i;
-    return i <= text.size();
-  };
-  while (true) {
-    skip();
-    if (i < text.size() && text[i] == '}') break;
-    std::string key, value;
-    if (i >= text.size() || !read_string(&key)) return fail("expected a key");
-    skip();
-    if (i >= text.size() || text[i++] != ':') return fail("expected ':' after " + key);
-    skip();
-    if (i < text.size() && text[i] == '"') {
-      if (!read_string(&value)) return fail("unterminated string for " + key);
-    } else {
-      while (i < text.size() && text[i] != ',' && text[i] != '}' && !std::isspace(text[i])) {
-        value += text[i++];
-      }
-    }
-    values[key] = value;
-    skip();
-    if (i < text.size() && text[i] == ',') ++i;
-  }
-  return values;
+Status FsyncPath(const fs::path& path, int flags) {
+  const int fd = ::open(path.c_str(), flags | O_CLOEXEC);
+  if (fd < 0) return SystemError("cannot open", path);
+  const bool synced = ::fsync(fd) == 0;
+  const int saved = errno;
+  ::close(fd);
+  errno = saved;
+  return synced ? Status::Ok() : SystemError("cannot fsync", path);
 }
 
+// The bytes go to <path>.tmp, are fsynced, renamed over <path> (atomic on POSIX), and the
+// folder is fsynced so that the rename survives a power cut too: a reader finds the complete
+// file or none (docs/design.md §5, the same rule as the service's store).
 Status WriteAtomically(const fs::path& path, const std::string& bytes) {
   const fs::path tmp = path.string() + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    out.flush();
-    if (!out) return Status(ErrorCode::kIoError, "cannot write " + tmp.string());
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) return SystemError("cannot create", tmp);
+  std::size_t written = 0;
+  while (written < bytes.size()) {
+    const ssize_t n = ::write(fd, bytes.data() + written, bytes.size() - written);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) {
+      const Status error = SystemError("cannot write", tmp);
+      ::close(fd);
+      ::unlink(tmp.c_str());
+      return error;
+    }
+    written += static_cast<std::size_t>(n);
   }
-  std::error_code error;
-  fs::rename(tmp, path, error);
-  if (error)
-    return Status(ErrorCode::kIoError,
-                  "cannot rename to " + path.string() + ": " + error.message());
-  return Status::Ok();
+  if (::fsync(fd) != 0) {
+    const Status error = SystemError("cannot fsync", tmp);
+    ::close(fd);
+    ::unlink(tmp.c_str());
+    return error;
+  }
+  if (::close(fd) != 0) {
+    const Status error = SystemError("cannot close", tmp);
+    ::unlink(tmp.c_str());
+    return error;
+  }
+  if (::rename(tmp.c_str(), path.c_str()) != 0) {
+    const Status error = SystemError("cannot rename to", path);
+    ::unlink(tmp.c_str());
+    return error;
+  }
+  return FsyncPath(path.parent_path().empty() ? fs::path(".") : path.parent_path(),
+                   O_RDONLY | O_DIRECTORY);
 }
+
+// The sidecar's fields, checked one by one: a wrong type names the field, what it must be and
+// what the file has.
+class Sidecar {
+ public:
+  Sidecar(const Json& json, std::string path) : json_(json), path_(std::move(path)) {}
+
+  // Sets *out from the field `key`, if present; false (with error()) if it has another type.
+  template <typename T>
+  bool Get(const char* key, T* out, bool required) {
+    const auto it = json_.find(key);
+    if (it == json_.end()) {
+      if (required) Fail(std::string("needs the field \"") + key + "\"");
+      return !required;
+    }
+    const bool fits = [&] {
+      if constexpr (std::is_same_v<T, bool>) return it->is_boolean();
+      if constexpr (std::is_same_v<T, std::string>) return it->is_string();
+      if constexpr (std::is_floating_point_v<T>) return it->is_number();
+      if constexpr (std::is_unsigned_v<T>) return it->is_number_unsigned();
+      return it->is_number_integer();
+    }();
+    if (!fits) {
+      Fail(std::string("field \"") + key + "\" must be " + Expected<T>() + ", not " +
+           it->type_name() + " " + it->dump());
+      return false;
+    }
+    *out = it->template get<T>();
+    return true;
+  }
+
+  const Status& error() const { return error_; }
+
+ private:
+  template <typename T>
+  static const char* Expected() {
+    if constexpr (std::is_same_v<T, bool>) return "true or false";
+    if constexpr (std::is_same_v<T, std::string>) return "a string";
+    if constexpr (std::is_floating_point_v<T>) return "a number";
+    if constexpr (std::is_unsigned_v<T>) return "an integer >= 0";
+    return "an integer";
+  }
+  void Fail(const std::string& why) { error_ = Status(ErrorCode::kIoError, path_ + ": " + why); }
+
+  const Json& json_;
+  std::string path_;
+  Status error_;
+};
 
 cv::Mat AsMat(const Frame& frame) {
   const int type = frame.format == PixelFormat::kMono16 ? CV_16UC1
@@ -116,20 +152,37 @@ Status WriteFrameFiles(const Frame& frame, const std::string& folder, std::uint6
   if (!cv::imencode(".png", image, png, {cv::IMWRITE_PNG_COMPRESSION, 1})) {
     return Status(ErrorCode::kIoError, "PNG encoding failed");
   }
+  if (!std::isfinite(frame.exposure_us) || !std::isfinite(frame.gain_db)) {
+    return Status(ErrorCode::kInvalidArgument,
+                  "cannot record a frame whose exposure_us or "
+                  "gain_db is not finite (JSON has no NaN)");
+  }
+  const Json sidecar = {
+      {"width", frame.width},
+      {"height", frame.height},
+      {"pixel_format", std::string(PixelFormatName(frame.format))},
+      {"timestamp_ns", frame.timestamp_ns},
+      {"sequence", frame.sequence},
+      {"device_id", frame.device_id},
+      {"complete", frame.complete},
+      {"exposure_us", frame.exposure_us},
+      {"gain_db", frame.gain_db},
+  };
+  std::string text;
+  try {
+    text = sidecar.dump(1) + "\n";           // doubles are written so that they read back exactly
+  } catch (const Json::type_error& error) {  // the only string that can fail: not UTF-8
+    return Status(
+        ErrorCode::kInvalidArgument,
+        "cannot record a frame whose device_id is not UTF-8: " + std::string(error.what()));
+  }
+  // The PNG first, the sidecar last: the sidecar's presence marks the frame as recorded.
   const fs::path base = fs::path(folder) / Stem(index);
   if (Status s = WriteAtomically(base.string() + ".png", std::string(png.begin(), png.end()));
       !s.ok()) {
     return s;
   }
-  std::ostringstream json;
-  json << std::setprecision(17) << "{\"width\": " << frame.width << ", \"height\": " << frame.height
-       << ", \"pixel_format\": " << Quote(std::string(PixelFormatName(frame.format)))
-       << ", \"timestamp_ns\": " << frame.timestamp_ns << ", \"sequence\": " << frame.sequence
-       << ", \"device_id\": " << Quote(frame.device_id)
-       << ", \"complete\": " << (frame.complete ? "true" : "false")
-       << ", \"exposure_us\": " << frame.exposure_us << ", \"gain_db\": " << frame.gain_db << "}\n";
-  // The sidecar last: its presence is what marks the frame as recorded.
-  return WriteAtomically(base.string() + ".json", json.str());
+  return WriteAtomically(base.string() + ".json", text);
 }
 
 Result<std::vector<std::string>> ListRecordedFrames(const std::string& folder) {
@@ -171,21 +224,31 @@ Result<Frame> ReadImageFile(const std::string& path) {
 }
 
 Result<Frame> ReadFrameFiles(const std::string& sidecar_path) {
-  std::ifstream in(sidecar_path);
+  std::ifstream in(sidecar_path, std::ios::binary);
   if (!in) return Status(ErrorCode::kIoError, "cannot read " + sidecar_path);
   std::stringstream text;
   text << in.rdbuf();
-  Result<std::map<std::string, std::string>> meta = ParseFlatJson(text.str());
-  if (!meta.ok())
-    return Status(meta.status().code(), sidecar_path + ": " + meta.status().message());
-  const auto get = [&](const char* key) -> const std::string* {
-    auto it = meta->find(key);
-    return it == meta->end() ? nullptr : &it->second;
-  };
-  const std::string* format_name = get("pixel_format");
-  const auto format = format_name ? ParsePixelFormat(*format_name) : std::nullopt;
-  if (!format || !get("width") || !get("height")) {
-    return Status(ErrorCode::kIoError, sidecar_path + ": needs width, height and pixel_format");
+  Json json;
+  try {
+    json = Json::parse(text.str());
+  } catch (const Json::parse_error& error) {
+    return Status(ErrorCode::kIoError, sidecar_path + ": not JSON (" + error.what() + ")");
+  }
+  if (!json.is_object()) {
+    return Status(ErrorCode::kIoError,
+                  sidecar_path + ": must be a JSON object, not " + std::string(json.type_name()));
+  }
+  Sidecar sidecar(json, sidecar_path);
+  int width = 0, height = 0;
+  std::string format_name;
+  if (!sidecar.Get("width", &width, true) || !sidecar.Get("height", &height, true) ||
+      !sidecar.Get("pixel_format", &format_name, true)) {
+    return sidecar.error();
+  }
+  const std::optional<PixelFormat> format = ParsePixelFormat(format_name);
+  if (!format) {
+    return Status(ErrorCode::kIoError,
+                  sidecar_path + ": unknown pixel_format \"" + format_name + "\"");
   }
   const std::string png = sidecar_path.substr(0, sidecar_path.size() - 5) + ".png";
   Result<Frame> frame = ReadImageFile(png);
@@ -194,20 +257,17 @@ Result<Frame> ReadFrameFiles(const std::string& sidecar_path) {
   if (*format == PixelFormat::kBayerRG8 && frame->format == PixelFormat::kMono8) {
     frame->format = PixelFormat::kBayerRG8;
   }
-  if (frame->format != *format || frame->width != std::stoi(*get("width")) ||
-      frame->height != std::stoi(*get("height"))) {
+  if (frame->format != *format || frame->width != width || frame->height != height) {
     return Status(ErrorCode::kIoError, png + " does not match its sidecar (size or format)");
   }
-  try {
-    if (const auto* v = get("timestamp_ns")) frame->timestamp_ns = std::stoll(*v);
-    if (const auto* v = get("sequence")) frame->sequence = std::stoull(*v);
-    if (const auto* v = get("exposure_us")) frame->exposure_us = std::stod(*v);
-    if (const auto* v = get("gain_db")) frame->gain_db = std::stod(*v);
-  } catch (const std::exception&) {
-    return Status(ErrorCode::kIoError, sidecar_path + ": a number field is not a number");
+  if (!sidecar.Get("timestamp_ns", &frame->timestamp_ns, false) ||
+      !sidecar.Get("sequence", &frame->sequence, false) ||
+      !sidecar.Get("device_id", &frame->device_id, false) ||
+      !sidecar.Get("complete", &frame->complete, false) ||
+      !sidecar.Get("exposure_us", &frame->exposure_us, false) ||
+      !sidecar.Get("gain_db", &frame->gain_db, false)) {
+    return sidecar.error();
   }
-  if (const auto* v = get("device_id")) frame->device_id = *v;
-  if (const auto* v = get("complete")) frame->complete = *v == "true";
   return frame;
 }
 

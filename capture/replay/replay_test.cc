@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -141,6 +142,96 @@ TEST(Replay, ClearErrors) {
   std::ofstream(folder.path() / "frame_000000.json") << "{\"width\": 37, \"height\": ";
   std::unique_ptr<Backend> damaged = std::move(CreateBackend("replay://" + folder.str()).value());
   EXPECT_FALSE(damaged->Open().ok());
+}
+
+TEST(FrameFiles, HostileDeviceIdsAndAwkwardNumbersRoundTrip) {
+  const std::vector<std::string> ids = {
+      "he said \"hi\"",                       // quotes
+      "C:\\cameras\\left\\",                  // backslashes, one at the end
+      "line\nbreak\ttab\r\x01\x1f",           // control characters
+      "cam\u00e9ra \u6771\u4eac \U0001F4F7",  // non-ASCII UTF-8
+      "{\"device_id\": \"fake\"}, \"x\": ",   // JSON inside the string
+      "",
+  };
+  TempFolder folder;
+  for (std::size_t i = 0; i < ids.size(); ++i) {
+    Frame frame = RandomFrame(PixelFormat::kMono8, i);
+    frame.device_id = ids[i];
+    frame.exposure_us = 0.1 + 0.2;  // not 0.3: the last bits must survive
+    frame.gain_db = -1e-300;
+    frame.timestamp_ns = -9'000'000'000'000'000'000;
+    frame.sequence = 18'000'000'000'000'000'000u;  // above INT64_MAX
+    frame.complete = i % 2 == 0;
+    ASSERT_TRUE(WriteFrameFiles(frame, folder.str(), i).ok()) << i;
+    const std::string sidecar = (folder.path() / ("frame_00000" + std::to_string(i) + ".json"));
+    const Result<Frame> got = ReadFrameFiles(sidecar);
+    ASSERT_TRUE(got.ok()) << got.status().ToString();
+    EXPECT_EQ(got->device_id, ids[i]);
+    EXPECT_EQ(got->exposure_us, frame.exposure_us);  // exactly, not nearly
+    EXPECT_EQ(got->gain_db, frame.gain_db);
+    EXPECT_EQ(got->timestamp_ns, frame.timestamp_ns);
+    EXPECT_EQ(got->sequence, frame.sequence);
+    EXPECT_EQ(got->complete, frame.complete);
+    EXPECT_TRUE(std::equal(frame.data, frame.data + frame.size_bytes(), got->data));
+  }
+  for (const auto& entry : fs::directory_iterator(folder.path())) {
+    EXPECT_NE(entry.path().extension(), ".tmp") << "a temporary file was left behind";
+  }
+}
+
+TEST(FrameFiles, WhatJsonCannotHoldIsRefusedBeforeAnythingIsWritten) {
+  TempFolder folder;
+  Frame frame = RandomFrame(PixelFormat::kMono8, 0);
+  frame.device_id = "bad \xff\xfe utf-8";
+  Status s = WriteFrameFiles(frame, folder.str(), 0);
+  EXPECT_EQ(s.code(), ErrorCode::kInvalidArgument);
+  EXPECT_NE(s.message().find("UTF-8"), std::string::npos) << s.message();
+  frame.device_id = "fine";
+  frame.exposure_us = std::nan("");
+  s = WriteFrameFiles(frame, folder.str(), 0);
+  EXPECT_EQ(s.code(), ErrorCode::kInvalidArgument);
+  EXPECT_NE(s.message().find("exposure_us"), std::string::npos) << s.message();
+  EXPECT_TRUE(fs::is_empty(folder.path())) << "a refused frame left files";
+}
+
+TEST(FrameFiles, ABadSidecarIsAClearErrorNamingTheFileAndTheField) {
+  TempFolder folder;
+  ASSERT_TRUE(WriteFrameFiles(RandomFrame(PixelFormat::kMono8, 0), folder.str(), 0).ok());
+  const fs::path sidecar = folder.path() / "frame_000000.json";
+  const std::string good =
+      R"({"width": 37, "height": 23, "pixel_format": "Mono8", "device_id": "d"})";
+  ASSERT_TRUE(ReadFrameFiles(sidecar.string()).ok());
+  struct Case {
+    std::string text;
+    std::string says;  // what the message must contain
+  };
+  const std::vector<Case> cases = {
+      {R"({"width": 37, "height": )", "not JSON"},
+      {R"([37, 23, "Mono8"])", "must be a JSON object, not array"},
+      {R"({"width": 37, "height": 23})", "needs the field \"pixel_format\""},
+      {R"({"width": "37", "height": 23, "pixel_format": "Mono8"})",
+       "field \"width\" must be an integer, not string \"37\""},
+      {R"({"width": 37, "height": 23, "pixel_format": "Mono9"})", "unknown pixel_format \"Mono9\""},
+      {R"({"width": 37, "height": 23, "pixel_format": "Mono8", "device_id": 7})",
+       "field \"device_id\" must be a string, not number 7"},
+      {R"({"width": 37, "height": 23, "pixel_format": "Mono8", "complete": "yes"})",
+       "field \"complete\" must be true or false, not string \"yes\""},
+      {R"({"width": 37, "height": 23, "pixel_format": "Mono8", "sequence": -1})",
+       "field \"sequence\" must be an integer >= 0, not number -1"},
+      {R"({"width": 38, "height": 23, "pixel_format": "Mono8"})", "does not match its sidecar"},
+  };
+  for (const Case& c : cases) {
+    std::ofstream(sidecar, std::ios::trunc) << c.text;
+    const Result<Frame> got = ReadFrameFiles(sidecar.string());
+    ASSERT_FALSE(got.ok()) << c.text;
+    EXPECT_EQ(got.status().code(), ErrorCode::kIoError) << c.text;
+    EXPECT_NE(got.status().message().find(c.says), std::string::npos)
+        << c.text << " -> " << got.status().message();
+    EXPECT_NE(got.status().message().find("frame_000000."), std::string::npos)
+        << got.status().message();
+  }
+  std::ofstream(sidecar, std::ios::trunc) << good;
+  EXPECT_TRUE(ReadFrameFiles(sidecar.string()).ok());  // and a good one reads again
 }
 
 TEST(Replay, SoftwareTriggerReleasesOneFrameATrigger) {
