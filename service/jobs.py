@@ -6,8 +6,9 @@ attempt, its attempts and the message when it failed. Workers take queued jobs i
 ``Store.claim_job`` makes an attempt exclusive and only that attempt may write the result, so
 a pair is never computed into two results. A job that was computing when the service died is
 queued again when the store opens (``Store.recover``) and ``start`` queues it to the workers:
-it is recomputed from its stored request and frames. What lives in memory is only the version
-counter that wakes the clients that follow a job (polling or server-sent events).
+it is recomputed from its stored request and frames. What lives in memory is what a restart
+does not need: the stage and progress of the attempts running now, and the version counter
+that wakes the clients that follow a job (polling or server-sent events).
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ class Jobs:
         self._store = None
         self._compute = None
         self._versions: dict[str, int] = {}
+        self._live: dict[str, tuple[str, float]] = {}  # computing job -> (stage, progress)
         self._cond = threading.Condition()
         self._stopping = threading.Event()
 
@@ -59,7 +61,13 @@ class Jobs:
         self._pool.submit(self._run, job_id)
 
     def get(self, job_id: str) -> dict | None:
-        return self._store.get_job(job_id)
+        """The job's row, with the stage and progress of its running attempt."""
+        job = self._store.get_job(job_id)
+        with self._cond:
+            live = self._live.get(job_id)
+        if job is not None and live is not None and job["state"] == "computing":
+            job["stage"], job["progress"] = live
+        return job
 
     def wait_change(self, job_id: str, version: int, timeout_s: float) -> tuple[int, dict | None]:
         """(version, job) once the job changed past ``version`` or after ``timeout_s``; a
@@ -67,15 +75,19 @@ class Jobs:
         with self._cond:
             self._cond.wait_for(lambda: self._versions.get(job_id, 0) > version, timeout_s)
             seen = self._versions.get(job_id, 0)
-        return seen, self._store.get_job(job_id)
+        return seen, self.get(job_id)
 
     def close(self) -> None:
         """Finish the job computing now; the queued ones stay queued in the store."""
         self._stopping.set()
         self._pool.shutdown(wait=True, cancel_futures=True)
 
-    def _changed(self, job_id: str) -> None:
+    def _changed(self, job_id: str, live: tuple[str, float] | None = None) -> None:
         with self._cond:
+            if live is None:
+                self._live.pop(job_id, None)
+            else:
+                self._live[job_id] = live
             self._versions[job_id] = self._versions.get(job_id, 0) + 1
             self._cond.notify_all()
 
@@ -91,11 +103,12 @@ class Jobs:
         if job is None:  # done, failed or taken already
             return
         attempt = job["attempts"]
-        self._changed(job_id)
+        latest = ["computing", 0.0]
+        self._changed(job_id, tuple(latest))
 
         def report(stage: str, progress: float) -> None:
-            self._store.report_job(job_id, attempt, stage, progress)
-            self._changed(job_id)
+            latest[:] = [stage, max(latest[1], min(1.0, float(progress)))]  # never goes back
+            self._changed(job_id, tuple(latest))
 
         try:
             if self._hold_until is not None:

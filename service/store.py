@@ -11,8 +11,10 @@ computing back in the queue. One process owns a data folder at a time (a lock on
 The schema has a version (``PRAGMA user_version``, docs/design.md §9): opening a store of an
 older version migrates it, every step in one transaction (all or nothing); a store of a newer
 version is refused untouched. The jobs (pair computations) are rows: ``jobs`` holds the queue,
-each job's state (queued, computing, done, failed), stage, progress and attempts, and its pair
-row the request and the result; a job's state and its pair's change in the same transaction.
+each job's state (queued, computing, done, failed) and attempts, and its pair row the request
+and the result; a job's state and its pair's change in the same transaction. The stage and
+progress of a running attempt are not written here (jobs.py keeps them): a restart computes
+the pair anew, and a commit per progress report would cost a disk flush each.
 
 Ids are 32 lowercase hex digits made here; file names are made from ids only, so nothing a
 client sends becomes part of a path.
@@ -561,15 +563,6 @@ class Store:
             job = dict(db.execute("SELECT * FROM jobs WHERE id=?", (job_id,)).fetchone())
             db.execute("UPDATE pairs SET state='computing' WHERE id=?", (job["subject_id"],))
         return job
-
-    def report_job(self, job_id: str, attempt: int, stage: str, progress: float) -> None:
-        """Record the stage and progress of attempt ``attempt``; progress never goes back."""
-        with self._transaction() as db:
-            db.execute(
-                "UPDATE jobs SET stage=?, progress=max(progress, min(1.0, ?)) "
-                "WHERE id=? AND state='computing' AND attempts=?",
-                (stage, float(progress), job_id, attempt),
-            )
 
     def finish_job(self, job_id: str, attempt: int, result: dict) -> None:
         """Attempt ``attempt`` succeeded: the job done and its pair done with ``result``, in one

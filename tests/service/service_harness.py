@@ -21,7 +21,7 @@ from omnipolar.service import Settings, create_app
 from omnipolar.service.cli import bind
 
 TEST_WATCHDOG_S = 60.0  # a hung test fails the run instead of holding CI
-START_TIMEOUT_S = 30.0  # the lab opens and homes in about a second; CI can be slow
+START_TIMEOUT_S = 120.0  # the lab opens and homes in about a second; a bound for a busy machine
 PAIR_TIMEOUT_S = 60.0  # one 1024 px pair takes well under a second here
 # The lab's sim camera at 10 Hz rather than its default 60: an idle lab then costs ~6 % of a
 # core instead of ~30 %, which the rest of the suite (and CI's other jobs) gets back.
@@ -43,15 +43,26 @@ class RunningServer:
             self.app, log_level="warning", timeout_graceful_shutdown=1, lifespan="on"
         )
         self.server = uvicorn.Server(config)
-        self.thread = threading.Thread(
-            target=self.server.run, kwargs={"sockets": [self.sock]}, daemon=True
-        )
+        ended = threading.Event()  # set once started, or once run() gave up
+        original_startup = self.server.startup
+
+        async def startup(sockets=None):
+            try:
+                await original_startup(sockets=sockets)
+            finally:
+                ended.set()
+
+        self.server.startup = startup
+        self.thread = threading.Thread(target=self._run, args=(ended,), daemon=True)
         self.thread.start()
-        deadline = time.monotonic() + START_TIMEOUT_S
-        while not self.server.started:
-            if not self.thread.is_alive() or time.monotonic() > deadline:
-                raise RuntimeError("the test server did not start")
-            time.sleep(0.02)
+        if not ended.wait(START_TIMEOUT_S) or not self.server.started:
+            raise RuntimeError("the test server did not start")
+
+    def _run(self, ended: threading.Event) -> None:
+        try:
+            self.server.run(sockets=[self.sock])
+        finally:
+            ended.set()
 
     @property
     def ctx(self):

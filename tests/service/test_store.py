@@ -71,8 +71,7 @@ def test_recover_removes_temp_and_orphan_files_and_queues_computing_jobs_again(t
     kept, other = two_frames(store, session["id"])
     pair, job = store.create_pair(session["id"], kept["id"], other["id"], {"x": 1})
     waiting, _ = store.create_pair(session["id"], other["id"], kept["id"], {"x": 2})
-    claimed = store.claim_job(job["id"])
-    store.report_job(job["id"], claimed["attempts"], "features", 0.4)
+    assert store.claim_job(job["id"])["attempts"] == 1
     store.close()  # as a kill would leave it: one job computing, one queued
     # What a process killed mid-write leaves: a temp file, and a complete file whose row never
     # committed (killed between the rename and the commit).
@@ -136,9 +135,6 @@ def test_an_attempt_is_exclusive_and_only_it_writes_the_result(tmp_path):
     assert second["attempts"] == 2
     with pytest.raises(ValueError, match="not computing attempt 1"):
         store.finish_job(job["id"], 1, {"E": "stale"})  # the interrupted attempt's result
-    store.report_job(job["id"], 2, "features", 0.5)
-    store.report_job(job["id"], 2, "late report", 0.3)  # progress never goes back
-    assert store.get_job(job["id"])["progress"] == 0.5
     store.finish_job(job["id"], 2, {"E": "fresh"})
     done = store.get_pair(pair["id"])
     assert (done["state"], done["result"], done["error"]) == ("done", {"E": "fresh"}, None)
