@@ -70,8 +70,9 @@ class Context:
 
     def start(self) -> None:
         self.store = Store(self.settings.data_dir)
-        if any(self.store.recovered.values()):
-            log.warning("recovered after an unclean stop: %s", self.store.recovered)
+        recovered = {k: v for k, v in self.store.recovered.items() if k != "queued_jobs"}
+        if any(recovered.values()):
+            log.warning("recovered after an unclean stop: %s", recovered)
         self.pairs = Pairs(self.store, self.devices, self.jobs, self.settings)
         self.devices.open()
         if self.devices.available:
