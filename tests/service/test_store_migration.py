@@ -137,6 +137,32 @@ def test_a_v1_store_killed_before_writing_its_version_opens_as_v1(tmp_path):
     store.close()
 
 
+def test_a_store_opened_by_v1_after_v2_migrates_again_from_its_pairs(tmp_path):
+    """Going back to a v1 omnipolar and forward again: v1 ignores the jobs table, marks the
+    pairs it finds queued as failed (interrupted) and writes version 1; the next v2 open makes
+    the jobs anew from the pairs, so nothing stale survives and nothing is lost."""
+    folder = v1_copy(tmp_path)
+    Store(folder).close()  # v2 now, three pairs queued
+    db = sqlite3.connect(folder / DATABASE_NAME)
+    with db:  # what v1's open does to it
+        db.execute(
+            "UPDATE pairs SET state='failed', error=? WHERE state='queued'",
+            ("interrupted: the service stopped while computing this pair",),
+        )
+        db.execute("PRAGMA user_version=1")
+    db.close()
+    store = Store(folder)
+    try:
+        assert store.migrated_from == 1 and store.verify() == []
+        for name in ("queued", "running", "interrupted"):
+            assert store.get_pair(PAIRS[name])["state"] == "queued", name
+            assert store.job_of_pair(PAIRS[name])["state"] == "queued", name
+        assert store.get_pair(PAIRS["done"])["state"] == "done"
+        assert len(store.queued_jobs()) == 3
+    finally:
+        store.close()
+
+
 def test_a_newer_store_is_refused_naming_both_versions_and_left_unchanged(tmp_path):
     folder = v1_copy(tmp_path)
     Store(folder).close()
