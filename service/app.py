@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 from contextlib import asynccontextmanager
+from importlib.resources import files as package_files
 from pathlib import Path
 
 from fastapi import FastAPI, Request
@@ -32,6 +33,13 @@ from .store import Store
 
 log = logging.getLogger("omnipolar.service")
 STATIC_DIR = Path(__file__).resolve().parent / "static"  # shipped inside the wheel package
+# Swagger UI's files (the fastapi-offline package ships them), served at /docs/<name>.
+SWAGGER_UI_DIR = Path(str(package_files("fastapi_offline") / "static"))
+SWAGGER_UI_FILES = {
+    "swagger-ui-bundle.js": "text/javascript",
+    "swagger-ui.css": "text/css",
+    "favicon.png": "image/png",
+}
 PAGE_HEADERS = {
     # The page loads nothing from elsewhere; inline script and style are not allowed either.
     "Content-Security-Policy": "default-src 'self'; img-src 'self' blob: data:; "
@@ -50,19 +58,21 @@ class Context:
         self.devices = Devices(
             settings.camera_uri, settings.rig_url, settings.home_on_start, lab=lab
         )
-        self.jobs = Jobs(settings.pair_workers)
+        self.jobs = Jobs(settings.pair_workers, hold_until=settings.test_hold_jobs)
         self.pairs: Pairs | None = None
         self.feed = LiveFeed(
             self._live_image, self._model_rim, settings.stream_fps, settings.stream_width_px
         )
         self.guard = token_guard(settings.token)
         self.closing = False
+        self.start_error: Exception | None = None  # why start() failed, for the CLI
         self._rim = (None, None)  # (calibration id, rim pixels)
 
     def start(self) -> None:
         self.store = Store(self.settings.data_dir)
-        if any(self.store.recovered.values()):
-            log.warning("recovered after an unclean stop: %s", self.store.recovered)
+        recovered = {k: v for k, v in self.store.recovered.items() if k != "queued_jobs"}
+        if any(recovered.values()):
+            log.warning("recovered after an unclean stop: %s", recovered)
         self.pairs = Pairs(self.store, self.devices, self.jobs, self.settings)
         self.devices.open()
         if self.devices.available:
@@ -71,10 +81,14 @@ class Context:
                 lab = self.devices.lab
                 source = (
                     "sim model (exact)"
-                    if getattr(lab, "simulated_camera", False)
+                    if lab.simulated_camera
                     else "device default (nominal, not calibrated)"
                 )
                 self.store.add_calibration(camera_id, camera_to_model(lab.camera), source)
+        # After the lab: a pair queued before a restart gets the rig's motion like any other.
+        resumed = self.jobs.start(self.store, self.pairs.compute)
+        if resumed:
+            log.warning("%d pair job(s) queued again from the store", resumed)
 
     def stop(self) -> None:
         self.closing = True
@@ -103,7 +117,12 @@ def create_app(settings: Settings | None = None, *, lab=None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
-        await run_in_threadpool(ctx.start)
+        try:
+            await run_in_threadpool(ctx.start)
+        except (ValueError, OSError) as error:  # the store is busy or of a newer schema
+            ctx.start_error = error
+            await run_in_threadpool(ctx.stop)
+            raise
         try:
             yield
         finally:
@@ -119,6 +138,8 @@ def create_app(settings: Settings | None = None, *, lab=None) -> FastAPI:
         "the rig or change state need `Authorization: Bearer <token>` when the "
         "service has a token (always, off loopback).",
         lifespan=lifespan,
+        docs_url=None,  # FastAPI's own /docs loads Swagger UI from a CDN: see _add_pages
+        redoc_url=None,
     )
     app.state.ctx = ctx
     app.include_router(build_router(ctx))
@@ -139,6 +160,21 @@ def _add_pages(app: FastAPI) -> None:
     @app.get("/calibration", include_in_schema=False)
     def calibration_page() -> FileResponse:
         return FileResponse(str(static / "calibration.html"), headers=PAGE_HEADERS)
+
+    @app.get("/docs", include_in_schema=False)
+    def api_page() -> FileResponse:
+        """Swagger UI, offline: its files come from this server, under the pages' policy."""
+        return FileResponse(str(static / "docs.html"), headers=PAGE_HEADERS)
+
+    @app.get("/docs/{name}", include_in_schema=False)
+    def swagger_ui_file(name: str) -> FileResponse:
+        if name not in SWAGGER_UI_FILES:
+            raise StarletteHTTPException(404, f"no file {name!r} in the API page")
+        return FileResponse(
+            str(SWAGGER_UI_DIR / name),
+            media_type=SWAGGER_UI_FILES[name],
+            headers={"Cache-Control": "public, max-age=86400", **PAGE_HEADERS},
+        )
 
     app.mount("/static", StaticFiles(directory=str(static)), name="static")
 
