@@ -34,7 +34,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import files, images
+from omnipolar import files
+
+from . import images
 
 ID_PATTERN = r"^[0-9a-f]{32}$"
 _ID = re.compile(ID_PATTERN)

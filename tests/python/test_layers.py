@@ -21,6 +21,7 @@ CORE = (
     "omnipolar.pipeline",
     "omnipolar.cameras",
     "omnipolar.metrics",
+    "omnipolar.files",
 )  # with the bindings (omnipolar._core) and omnipolar/__init__.py
 ABOVE_CORE = ("omnipolar.app", "omnipolar.rig", "omnipolar.service")
 

@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from omnipolar.service import files
+from omnipolar import files
 from omnipolar.service.store import Store
 
 SIDE_PX = 384  # 147 KiB of noise a frame: a write is long enough to be killed in

@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 from service_harness import start_service_process, subprocess_env
 
-from omnipolar.service.files import TEMP_PREFIX
+from omnipolar.files import TEMP_PREFIX
 from omnipolar.service.store import Store
 
 HERE = Path(__file__).resolve().parent

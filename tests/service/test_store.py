@@ -10,7 +10,7 @@ import sqlite3
 import numpy as np
 import pytest
 
-from omnipolar.service.files import TEMP_PREFIX, write_atomic
+from omnipolar.files import TEMP_PREFIX, write_atomic
 from omnipolar.service.store import MAX_ATTEMPTS, Store, StoreBusy, valid_id
 
 

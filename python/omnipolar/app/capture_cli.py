@@ -31,14 +31,15 @@ def _settings(args: argparse.Namespace) -> dict:
 def _capture(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from omnipolar import capture
+    from omnipolar import capture, files
 
     if args.count < 1:
         raise ValueError(f"--count must be >= 1, got {args.count}")
     args.out.mkdir(parents=True, exist_ok=True)
     written = 0
     with capture.open(args.device, **_settings(args)) as cam:
-        (args.out / "recording.json").write_text(
+        files.write_atomic(
+            args.out / "recording.json",
             json.dumps(
                 {
                     "device": args.device,
@@ -47,7 +48,7 @@ def _capture(args: argparse.Namespace) -> int:
                     "config": cam.config,
                 },
                 indent=1,
-            )
+            ).encode(),
         )
         with tqdm(total=args.count, unit="frame", desc="capture", disable=args.quiet) as bar:
             while written < args.count:

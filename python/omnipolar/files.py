@@ -1,4 +1,5 @@
-"""Crash-safe files: a file appears under its final name only once it is complete on disk.
+"""Crash-safe files: a file appears under its final name only once it is complete on disk (the
+store's frames, recordings, sweeps: every file omnipolar writes that a reader may open).
 
 The bytes go to a hidden temporary name in the same folder, are flushed with fsync, renamed over
 the final name (atomic on POSIX), and the folder is fsynced so the rename itself survives a
