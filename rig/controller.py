@@ -1,8 +1,10 @@
-"""What every rig driver shares: the state enum, the status snapshot, axis names with units,
-soft-limit checks and bounded deadlines. The drivers are ``grbl.py`` and ``pelco_d.py``."""
+"""What every rig driver shares: the state enum, the status snapshot, the position statement,
+axis names with units, soft-limit checks and bounded deadlines. The drivers are ``grbl.py``
+and ``pelco_d.py``."""
 
 from __future__ import annotations
 
+import datetime
 import enum
 import math
 import time
@@ -45,6 +47,39 @@ class RigStatus:
     detail: str = ""
     controller_state: str | None = None
     extra: dict[str, object] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class PositionStatement:
+    """What the rig's positions rest on: how the position was last established.
+
+    ``method``: ``"home"`` (a homing cycle on the switches) or ``"set_position"`` (the user said
+    where the rig is). ``values``: the position established then (axis name -> mm / degrees),
+    ``None`` when the statement was found in effect on connecting (made by an earlier session).
+    ``time_unix_s``: when it was made (``time.time()``), ``None`` if found on connecting.
+    ``offsets``: axis name -> machine position minus axis value (0 for ``home``).
+    ``detail``: what was sent or found, for a report.
+    """
+
+    method: str
+    values: dict[str, float] | None
+    time_unix_s: float | None
+    offsets: dict[str, float]
+    detail: str = ""
+
+    def as_dict(self) -> dict[str, object]:
+        """A JSON-able record for a report (``time_utc`` in ISO 8601)."""
+        when = None
+        if self.time_unix_s is not None:
+            when = datetime.datetime.fromtimestamp(self.time_unix_s, datetime.timezone.utc)
+        return {
+            "method": self.method,
+            "values": dict(self.values) if self.values is not None else None,
+            "time_unix_s": self.time_unix_s,
+            "time_utc": when.isoformat(timespec="seconds") if when else None,
+            "offsets": dict(self.offsets),
+            "detail": self.detail,
+        }
 
 
 def axis_unit(name: str) -> str:

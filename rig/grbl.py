@@ -1,23 +1,57 @@
 """``GrblRig``: a rail / turntable rig on a GRBL 1.1 controller, with units and safety.
 
 Safety model. The driver keeps two facts apart: what state GRBL is in (from its status
-reports) and whether the machine position can be trusted. After any fault (timeout, garbage,
-a lost port) the position is unconfirmed and the next status report confirms it; it is
-*lost* - only ``home()`` restores it - after an alarm that halts abruptly, a reset during
-motion, a controller that reset itself (power, watchdog, DTR on open), or when connecting
-finds the controller in alarm. Moves are refused unless the state is ``IDLE`` with the
-position known, and every target is checked against the soft limits before anything is sent.
+reports) and whether the position can be trusted. After any fault (timeout, garbage, a lost
+port) the position is unconfirmed and the next status report confirms it; it is *lost* - only
+``home()`` or ``set_position()`` restores it - after an alarm that halts abruptly, a reset
+during motion, a controller that reset itself (power, watchdog, DTR on open), when connecting
+finds the controller in alarm, or when the work offsets change behind the driver. Moves are
+refused unless the state is ``IDLE`` with the position known, and every target is checked
+against the soft limits before anything is sent.
+
+Position statements: a rig without homing switches. GRBL has no command that sets the machine
+position: it powers up with MPos = 0 wherever the machine is (main.c clears sys_position), Idle
+when homing is disabled ($22=0) and in alarm when enabled (HOMING_INIT_LOCK). So
+``set_position(**axes)`` ("the rig is at the mark") is a work coordinate offset, made with
+commands GRBL 1.1h documents:
+
+- ``G92.1`` (clear G92: it would not survive a reset), then ``G10L20P2<axes>G55`` in one block:
+  L20 stores in G55 the offsets that make the current position read ``axes`` (gcode.c: WCS =
+  MPos - G92 - WPos) and G55 selects them. G10 is G-code, refused in alarm (error:9), so an
+  alarm is unlocked (``$X``) first: the statement overrides it as homing would.
+- The driver then reads ``$#`` and ``$G`` and a status report and checks MPos - WCO = ``axes``.
+  Axis value = MPos - WCO from then on, with WCO = G55 + G92 (+ tool length offset on Z): the
+  WPos GRBL itself reports with $10=0. Moves stay jogs in machine coordinates (``$J=G53``),
+  their targets shifted by the offsets, so they do not depend on the parser's modal state.
+- Why G55 and not G54: G55's offsets live in EEPROM, but its *selection* does not. Every reset
+  re-initialises the parser with G54 (gc_init), and a power cycle also clears MPos. "G55 in
+  effect" is thus the firmware's own proof that the controller has not re-initialised since
+  the statement, readable by any later connection (another process, the CLI); a statement in
+  G54 would survive the power cycle that made it wrong. The driver reselects G55 after its own
+  resets of a stopped machine (0x18 from Idle or a completed hold keeps MPos, protocol.c).
+- On connecting, G55 active (and no startup block $N selecting a system, which would re-select
+  it at boot) means a statement is in effect: its offsets are read from ``$#`` and, for a
+  statement this object made, compared with what it recorded. G54 active means none is: with
+  $22=0 the position is unknown until ``set_position()``; a homing rig found Idle is trusted
+  as before. A reset during motion (ALARM:3), a hard limit (ALARM:1), a controller that reset
+  itself or a report whose WCO differs from the statement's locks moves again.
+- ``home()`` runs ``$H`` and selects G54 (machine coordinates); ``position_statement`` says
+  which of the two the positions rest on, and when; it is logged (``omnipolar.rig.grbl``).
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
+import logging
+import time
 from collections.abc import Iterable, Mapping
 
-from . import protocol as p
+from . import grbl_protocol as p
 from .controller import (
     AxisLimits,
     Deadline,
+    PositionStatement,
     RigState,
     RigStatus,
     axis_unit,
@@ -33,7 +67,14 @@ from .errors import (
     RigProtocolError,
     RigTimeout,
 )
-from .grbl_link import GrblLink, Pending
+from .grbl_link import BUSY_STATES, OFFSET_TOLERANCE, REMEDY, GrblLink, Pending
+from .grbl_settings import controller_limits, default_feed, stopping_time_s
+
+log = logging.getLogger(__name__)
+NO_STATEMENT = (
+    "no position statement in effect: GRBL without homing ($22=0) starts Idle at MPos 0 after "
+    "every power-up or reset, wherever the rig is"
+)
 
 DEFAULT_AXES = {"x": "rail_mm", "a": "turntable_deg"}
 _STATE_OF = {
@@ -114,8 +155,11 @@ class GrblRig:
         self.rx_buffer_bytes = rx_buffer_bytes
         self._user_limits = intersect_limits(limits)
         self._link: GrblLink | None = None
-        # Survives reconnects: a position that had to be homed stays so until home().
+        # Survive reconnects: a lost position stays lost until home() or set_position(), and
+        # the statement is re-checked against the controller on every connection.
         self._lost_position_reason: str | None = None
+        self._statement: PositionStatement | None = None
+        self._frame_link: GrblLink | None = None  # the link whose work coordinates were read
         self._settings: dict[int, float] = {}
         self._options = ""
 
@@ -143,9 +187,24 @@ class GrblRig:
             return self._known(link)
 
     @property
+    def position_statement(self) -> PositionStatement | None:
+        """How the position was last established (``home`` or ``set_position``, the values,
+        when), for a report; ``None`` before any. Check ``position_known`` for whether it is
+        still in effect."""
+        return self._statement
+
+    @property
     def limits(self) -> dict[str, tuple[float, float]]:
-        """The soft limits moves are checked against: yours intersected with the controller's."""
-        return intersect_limits(self._user_limits, self._controller_limits())
+        """The soft limits moves are checked against, in the rig's coordinates: yours
+        intersected with the controller's (machine travel, shifted by a statement's offsets)."""
+        offsets = self._offsets()
+        controller = {
+            name: (low - offsets[name], high - offsets[name])
+            for name, (low, high) in controller_limits(
+                self._settings, self._options, self._letter
+            ).items()
+        }
+        return intersect_limits(self._user_limits, controller)
 
     @property
     def version(self) -> str | None:
@@ -164,9 +223,11 @@ class GrblRig:
 
     def connect(self) -> RigState:
         """Open the port and synchronise: poll ``?`` until a status report comes, then read the
-        settings (``$$``, ``$I``). A welcome banner while connecting means the open reset the
-        controller (Arduino DTR): its position is lost. A controller found in alarm is reset
-        (harmless, it is stopped) and must be homed. Reconnecting re-synchronises the same way."""
+        settings (``$$``, ``$I``) and the work coordinates (``$G``, ``$#``, ``$N``). A welcome
+        banner while connecting means the open reset the controller (Arduino DTR): its position
+        is lost. A controller found in alarm is reset (harmless, it is stopped) and must be
+        homed or its position stated. Reconnecting re-synchronises and re-checks the position
+        statement the same way."""
         if self._link is not None and self._link.lost is None:
             return self.state
         self.close()
@@ -213,10 +274,12 @@ class GrblRig:
             # A critical alarm ignores every line but a reset; the machine is stopped.
             self.reset()
         with link.lock:
-            self._lost_position_reason = link.lost_position_reason
             settled = link.controller_state in ("Idle", "Alarm", "Check")
         if settled:
             self._load_settings()
+            self._ensure_frame(link)
+        with link.lock:
+            self._lost_position_reason = link.lost_position_reason
 
     def reconnect(self) -> RigState:
         """Close and connect again (explicit: the driver never reconnects by itself)."""
@@ -245,6 +308,7 @@ class GrblRig:
         """Ask for a fresh status report (``?`` -> ``<...>``) and return a snapshot."""
         link = self.link
         link.fresh_report(timeout_s)
+        self._ensure_frame(link)
         with link.lock:
             return self._snapshot(link)
 
@@ -253,6 +317,7 @@ class GrblRig:
         ``RigPositionUnknown`` when the position cannot be vouched for."""
         link = self.link
         link.fresh_report(timeout_s)
+        self._ensure_frame(link)
         with link.lock:
             return self._known_position(link)
 
@@ -277,18 +342,24 @@ class GrblRig:
         replies = self.link.command("$G")
         return next((r.text for r in replies if isinstance(r, p.Feedback) and r.kind == "GC"), "")
 
-    # --- homing, alarms, reset ---------------------------------------------------------------
+    # --- homing, position statements, alarms, reset ------------------------------------------
 
     def home(self, timeout_s: float | None = None) -> dict[str, float]:
         """``$H``: run the homing cycle and wait for it (bounded by ``homing_timeout_s``);
-        afterwards the position is known. Raises ``RigAlarm`` if homing fails."""
+        afterwards the position is known, in machine coordinates (G54 is selected). Raises
+        ``RigAlarm`` if homing fails, ``RigProtocolError`` (error:5) without homing ($22=0):
+        such a rig is placed with ``set_position()``."""
         link = self.link
         with link.lock:
             needs_reset = link.reset_required
         if needs_reset:
             self.reset()
         if self._load_settings().get(22, 1.0) == 0:
-            raise RigProtocolError("homing is disabled on the controller ($22=0); enable it", 5)
+            raise RigProtocolError(
+                "homing is disabled on the controller ($22=0): a rig without homing switches "
+                "is placed with set_position() (omnipolar rig zero); or enable $22",
+                5,
+            )
         with link.waiting():
             pending = link.send("$H")
             with link.lock:
@@ -296,13 +367,97 @@ class GrblRig:
             link.await_ack(pending, timeout_s or self.homing_timeout_s, liveness=False)
             with link.lock:
                 link.raise_for_result(pending)
-                link.lost_position_reason = self._lost_position_reason = None
-                link.alarm = None
+        link.command("G54")  # the homed frame is machine coordinates: leave a stated one
+        with link.lock:
+            link.lost_position_reason = self._lost_position_reason = None
+            link.alarm = None
+            link.parser_reset = False
+            link.expect_offsets(None, 0)
+            self._frame_link = link
+            self._statement = PositionStatement(
+                "home", None, time.time(), {n: 0.0 for n in self._letter}, "$H homing cycle"
+            )
+        position = self.position()
+        self._statement = dataclasses.replace(self._statement, values=position)
+        log.info("rig on %s homed ($H): %s", self.port, _format(position))
+        return position
+
+    def set_position(self, **axes: float) -> dict[str, float]:
+        """Say where the rig is, e.g. ``set_position(rail_mm=0.0, turntable_deg=0.0)`` with the
+        rig at its marks: the way to a known position for a rig without homing switches (and
+        an override for one with them). Every axis must be given. The rig must be stopped; an
+        alarm is unlocked first. Sends ``G92.1`` and ``G10L20P2<axes>G55``, then reads the
+        offsets back and checks them (see the module's docstring). Returns the position, which
+        reads ``axes`` (to GRBL's 0.001). Moves are allowed afterwards; the statement is in
+        ``position_statement`` and logged."""
+        values = checked_targets(axes, self.axis_names)
+        missing = [name for name in self.axis_names if name not in values]
+        if missing:
+            example = ", ".join(f"{name}=0.0" for name in self.axis_names)
+            raise ValueError(
+                f"set_position() states the whole position: missing {missing} (e.g. "
+                f"set_position({example}))"
+            )
+        values = {name: float(p.format_number(v)) for name, v in values.items()}
+        link = self.link
+        report = link.fresh_report()
+        if report.state in BUSY_STATES or report.state == "Sleep":
+            raise RigError(
+                f"set_position() refused: the controller is {report.state}; stop() or "
+                "wait_idle() first (the position is stated with the rig at rest)"
+            )
+        with link.lock:
+            needs_reset = link.reset_required
+        if needs_reset:
+            self.reset()
+        if link.fresh_report().state == "Alarm":
+            link.command("$X")
+        link.command("G92.1")
+        pending = link.execute(
+            p.format_position_statement({self._letter[n]: v for n, v in values.items()})
+        )
+        system = p.active_coordinate_system(self.parser_state())
+        parameters = p.parse_parameters(link.command("$#"))
+        if system != p.STATEMENT_SYSTEM:
+            raise RigProtocolError(
+                f"after G10 L20 P{p.STATEMENT_P} ... {p.STATEMENT_SYSTEM} the controller shows "
+                f"{system} active; the position statement did not take"
+            )
+        offsets = self._statement_offsets(parameters)
+        link.fresh_report()
+        with link.lock:
+            machine = self._machine_values(link)
+            read = {n: round(machine[n] - offsets[n], 3) for n in self._letter}
+            wrong = {n: read[n] for n in values if abs(read[n] - values[n]) > 2 * OFFSET_TOLERANCE}
+            if wrong:
+                link.lose_position("a position statement was read back wrong")
+                raise RigProtocolError(
+                    f"after the position statement {values} the controller reads {read} "
+                    f"(MPos {machine}, WCO {offsets}); not trusted"
+                )
+            link.lost_position_reason = self._lost_position_reason = None
+            link.alarm = None
+            link.parser_reset = False
+            link.expect_offsets(self._offset_indices(offsets), pending.ack_seq)
+            self._frame_link = link
+            self._statement = PositionStatement(
+                "set_position",
+                values,
+                time.time(),
+                offsets,
+                f"G92.1, {pending.line}: WCO {_format(offsets)} in G55 at MPos {_format(machine)}",
+            )
+        log.info(
+            "rig on %s: position stated with set_position(): %s (G55 offsets %s)",
+            self.port,
+            _format(values),
+            _format(offsets),
+        )
         return self.position()
 
     def unlock(self) -> RigState:
         """``$X``: clear an alarm lock. If the alarm lost the position it stays lost (state
-        ``UNKNOWN``) and moves stay refused until ``home()``."""
+        ``UNKNOWN``) and moves stay refused until ``home()`` or ``set_position()``."""
         link = self.link
         with link.lock:
             needs_reset = link.reset_required
@@ -310,14 +465,17 @@ class GrblRig:
             self.reset()
         link.command("$X")
         link.fresh_report()
+        self._restore_frame(link)
         return self.state
 
     def reset(self, timeout_s: float | None = None) -> RigState:
         """Realtime soft reset 0x18, then wait for the welcome banner. From Idle or a completed
-        hold GRBL keeps its position; during motion it raises ALARM:3 and loses it."""
+        hold GRBL keeps its position (and the driver reselects a stated G55); during motion it
+        raises ALARM:3 and loses it."""
         link = self.link
         link.soft_reset(timeout_s)
         link.fresh_report(timeout_s)
+        self._restore_frame(link)
         return self.state
 
     # --- motion ------------------------------------------------------------------------------
@@ -332,7 +490,7 @@ class GrblRig:
         current = self._ready_to_move()
         check_soft_limits(targets, self.limits)
         feed = self._feed_for(targets, feed_per_min)
-        line = p.format_jog({self._letter[n]: v for n, v in targets.items()}, feed)
+        line = p.format_jog(self._machine_targets(targets), feed)
         self._start_motion([line], expected_state="Jog")
         return {**current, **targets}
 
@@ -357,9 +515,7 @@ class GrblRig:
             targets = checked_targets(waypoint, self.axis_names)
             check_soft_limits(targets, limits)
             feed = self._feed_for(targets, feed_per_min)
-            lines.append(
-                p.format_linear_move({self._letter[n]: v for n, v in targets.items()}, feed)
-            )
+            lines.append(p.format_linear_move(self._machine_targets(targets), feed))
         if lines:
             self._start_motion(lines, expected_state="Run")
         return len(lines)
@@ -383,6 +539,7 @@ class GrblRig:
             return report.state in ("Idle", "Check")
 
         link.wait_until(idle, timeout_s, since_seq=start_seq, what="idle")
+        self._ensure_frame(link)
         with link.lock:
             return self._known_position(link)
 
@@ -416,7 +573,9 @@ class GrblRig:
             for command in (p.JOG_CANCEL, p.FEED_HOLD):
                 link.write_realtime(command)
             raise
-        bound = timeout_s + self._stopping_time_s()
+        bound = timeout_s + stopping_time_s(
+            self._settings, list(self._letter.values()), self.status_interval_s
+        )
         if report.state == "Jog":
             link.write_realtime(p.JOG_CANCEL)
             self._wait_for_state(link, ("Idle",), bound, "the jog to stop")
@@ -428,7 +587,7 @@ class GrblRig:
             self.reset(timeout_s)
         return self.state
 
-    # --- internals ---------------------------------------------------------------------------
+    # --- internals: motion -------------------------------------------------------------------
 
     def _ready_to_move(self) -> dict[str, float]:
         """The trusted current position, or the reason no move may start now."""
@@ -443,6 +602,8 @@ class GrblRig:
                 raise RigPositionUnknown(f"move refused: position unknown ({exc})") from exc
         if not self._settings and link.controller_state == "Idle":
             self._load_settings()  # the controller's soft limits and max rates
+        self._ensure_frame(link)
+        self._restore_frame(link)
         with link.lock:
             state = self._state_of(link)
             if state is RigState.ALARM:
@@ -496,41 +657,12 @@ class GrblRig:
         feed = feed_per_min or self.feed_per_min
         if feed:
             return float(feed)
-        rates = [self._settings.get(110 + p.AXIS_LETTERS.index(self._letter[n])) for n in targets]
-        if any(rate is None for rate in rates):
-            raise RigProtocolError(
-                "no max rate ($11x) known for the moving axes; pass feed_per_min"
-            )
-        return float(min(rates))  # type: ignore[type-var]
+        return default_feed(self._settings, [self._letter[n] for n in targets])
 
-    def _stopping_time_s(self) -> float:
-        """A generous bound on the time to decelerate from max rate, from the settings."""
-        times = []
-        for letter in self._letter.values():
-            index = p.AXIS_LETTERS.index(letter)
-            rate, accel = self._settings.get(110 + index), self._settings.get(120 + index)
-            if rate and accel:
-                times.append(rate / 60.0 / accel)
-        return 2.0 * max(times, default=1.0) + 2 * self.status_interval_s
-
-    def _controller_limits(self) -> dict[str, tuple[float, float]]:
-        """Soft limits GRBL itself enforces ($20=1): travel [-max, 0], or [0, max] for an axis
-        homing towards negative with HOMING_FORCE_SET_ORIGIN ('Z' in [OPT:])."""
-        if self._settings.get(20) != 1:
-            return {}
-        limits = {}
-        mask = int(self._settings.get(23, 0))
-        force_origin = "Z" in self._options.split(",")[0]
-        for name, letter in self._letter.items():
-            index = p.AXIS_LETTERS.index(letter)
-            travel = self._settings.get(130 + index)
-            if travel is None:
-                continue
-            if force_origin and mask & (1 << index):
-                limits[name] = (0.0, float(travel))
-            else:
-                limits[name] = (-float(travel), 0.0)
-        return limits
+    def _machine_targets(self, targets: Mapping[str, float]) -> dict[str, float]:
+        """Axis letter -> machine coordinate of each target (the statement's offsets added)."""
+        offsets = self._offsets()
+        return {self._letter[n]: v + offsets[n] for n, v in targets.items()}
 
     def _load_settings(self) -> dict[int, float]:
         replies = self.link.command("$$")
@@ -542,6 +674,123 @@ class GrblRig:
         self._settings = settings
         self.build_info()
         return settings
+
+    # --- internals: the frame of the positions -----------------------------------------------
+
+    def _offsets(self) -> dict[str, float]:
+        """Axis name -> machine position minus axis value (all 0 unless a position statement)."""
+        statement = self._statement
+        if statement is not None and statement.method == "set_position":
+            return dict(statement.offsets)
+        return {name: 0.0 for name in self._letter}
+
+    def _offset_indices(self, offsets: Mapping[str, float]) -> dict[int, float]:
+        return {p.AXIS_LETTERS.index(self._letter[n]): v for n, v in offsets.items()}
+
+    def _statement_offsets(self, parameters: dict[str, tuple[float, ...]]) -> dict[str, float]:
+        """Axis name -> WCO of the statement's system, from ``$#``."""
+        count = max(p.AXIS_LETTERS.index(letter) for letter in self._letter.values()) + 1
+        wco = p.work_offset(parameters, p.STATEMENT_SYSTEM, count)
+        return {name: wco[p.AXIS_LETTERS.index(letter)] for name, letter in self._letter.items()}
+
+    def _ensure_frame(self, link: GrblLink) -> None:
+        """Read the work coordinates once per connection, as soon as GRBL can answer ``$#``
+        (Idle or Alarm), and decide what the positions rest on (see the module's docstring)."""
+        with link.lock:
+            if self._frame_link is link or link.controller_state not in ("Idle", "Alarm"):
+                return
+        if not self._settings:
+            self._load_settings()
+        system = p.active_coordinate_system(self.parser_state())
+        parameters = p.parse_parameters(link.command("$#"))
+        blocks = [r.line for r in link.command("$N") if isinstance(r, p.StartupBlock)]
+        offsets = self._statement_offsets(parameters)
+        previous = self._statement
+        with link.lock:
+            self._frame_link = link
+            link.parser_reset = False
+            if link.lost_position_reason is not None:
+                return
+            if system == p.STATEMENT_SYSTEM:
+                self._adopt_statement(link, previous, offsets, blocks)
+            elif previous is not None and previous.method == "set_position":
+                link.lose_position(
+                    f"the position statement is no longer in effect: the controller shows "
+                    f"{system}, so it was reset (or its work coordinates were changed) since"
+                )
+            elif self._settings.get(22, 1.0) == 0:
+                link.lose_position(NO_STATEMENT)
+            elif previous is None:
+                self._statement = PositionStatement(
+                    "home",
+                    None,
+                    None,
+                    {n: 0.0 for n in self._letter},
+                    "found on connecting: Idle with homing enabled ($22=1), so homed (or "
+                    "unlocked with $X) before this connection",
+                )
+                log.info("rig on %s: %s", self.port, self._statement.detail)
+
+    def _adopt_statement(
+        self,
+        link: GrblLink,
+        previous: PositionStatement | None,
+        offsets: dict[str, float],
+        blocks: list[str],
+    ) -> None:
+        selecting = [b for b in blocks if p.selects_coordinate_system(b)]
+        if selecting:
+            link.lose_position(
+                f"a startup block selects a work coordinate system ({selecting[0]!r}), so G55 "
+                "in effect does not prove that the controller kept its position; clear it "
+                "($N0= / $N1=) and state the position again"
+            )
+            return
+        if previous is not None and previous.method == "set_position":
+            moved = {
+                n: v for n, v in offsets.items() if abs(v - previous.offsets[n]) > OFFSET_TOLERANCE
+            }
+            if moved:
+                link.lose_position(
+                    f"the G55 offsets changed since the position statement ({_format(moved)}, "
+                    f"stated {_format(previous.offsets)})"
+                )
+                return
+            statement = previous
+        else:
+            statement = PositionStatement(
+                "set_position",
+                None,
+                None,
+                offsets,
+                f"found on connecting: G55 in effect with WCO {_format(offsets)} (a statement "
+                "made before this connection, the controller not reset since)",
+            )
+            log.info("rig on %s: %s", self.port, statement.detail)
+        self._statement = statement
+        link.expect_offsets(self._offset_indices(offsets), link.seq)
+
+    def _restore_frame(self, link: GrblLink) -> None:
+        """After the driver's own reset of a stopped rig, select G55 again (a reset selects
+        G54; the position and G55's offsets survived)."""
+        statement = self._statement
+        with link.lock:
+            needed = (
+                link.parser_reset
+                and statement is not None
+                and statement.method == "set_position"
+                and self._frame_link is link
+                and link.lost_position_reason is None
+                and link.controller_state == "Idle"
+            )
+        if not needed:
+            return
+        pending = link.execute(p.STATEMENT_SYSTEM)
+        with link.lock:
+            link.parser_reset = False
+            link.expect_offsets(self._offset_indices(statement.offsets), pending.ack_seq)
+
+    # --- internals: state and positions ------------------------------------------------------
 
     def _state_of(self, link: GrblLink) -> RigState:
         if link.lost is not None:
@@ -558,9 +807,17 @@ class GrblRig:
             link.position_confirmed
             and link.lost_position_reason is None
             and link.machine_position is not None
+            and self._frame_link is link
         )
 
-    def _position_dict(self, link: GrblLink) -> dict[str, float]:
+    def _unknown_reason(self, link: GrblLink) -> str:
+        if link.lost_position_reason or not link.position_confirmed:
+            return link.lost_position_reason or link.unconfirmed_reason
+        if self._frame_link is not link:
+            return "the work coordinates are read once the controller is idle"
+        return link.unconfirmed_reason
+
+    def _machine_values(self, link: GrblLink) -> dict[str, float]:
         mpos = link.machine_position or ()
         position = {}
         for name, letter in self._letter.items():
@@ -573,10 +830,16 @@ class GrblRig:
             position[name] = mpos[index]
         return position
 
+    def _position_dict(self, link: GrblLink) -> dict[str, float]:
+        machine = self._machine_values(link)
+        offsets = self._offsets()
+        return {n: round(v - offsets[n], 3) if offsets[n] else v for n, v in machine.items()}
+
     def _known_position(self, link: GrblLink, prefix: str = "") -> dict[str, float]:
         if not self._known(link):
-            reason = link.lost_position_reason or link.unconfirmed_reason
-            raise RigPositionUnknown(f"{prefix}position unknown ({reason}); home() first")
+            raise RigPositionUnknown(
+                f"{prefix}position unknown ({self._unknown_reason(link)}); {REMEDY} first"
+            )
         return self._position_dict(link)
 
     def _snapshot(self, link: GrblLink) -> RigStatus:
@@ -587,17 +850,22 @@ class GrblRig:
             reported = None
         known = self._known(link)
         alarm = f"ALARM:{link.alarm.code} ({link.alarm.meaning})" if link.alarm else None
-        reason = link.lost_position_reason or link.unconfirmed_reason
+        statement = self._statement
         return RigStatus(
             state=self._state_of(link),
             position=reported if known else None,
             reported_position=reported,
             pins=report.pins if report else frozenset(),
             alarm=alarm,
-            detail="" if known else f"position unknown: {reason}; home() first",
+            detail="" if known else f"position unknown: {self._unknown_reason(link)}; {REMEDY}",
             controller_state=report.state if report else None,
             extra={
                 "feed_per_min": report.feed_per_min if report else None,
                 "version": self.version,
+                "position_statement": statement.as_dict() if statement and known else None,
             },
         )
+
+
+def _format(values: Mapping[str, float]) -> str:
+    return ", ".join(f"{name}={value:.3f}" for name, value in values.items())

@@ -19,7 +19,7 @@ import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
-from . import protocol as p
+from . import grbl_protocol as p
 from .errors import (
     RigAlarm,
     RigDisconnected,
@@ -32,6 +32,10 @@ from .grbl_codes import ALARMS_LOSING_POSITION, ALARMS_NEEDING_RESET, alarm_mean
 from .transport import SerialTransport
 
 BUSY_STATES = ("Run", "Jog", "Hold", "Home", "Door")
+REMEDY = "home() (switches) or set_position() (omnipolar rig zero)"  # the ways to a position
+# GRBL prints offsets to 3 decimals and keeps them as 32-bit floats: two readings of one
+# offset agree within this.
+OFFSET_TOLERANCE = 0.0015
 
 
 @dataclass
@@ -88,7 +92,7 @@ class GrblLink:
         self.machine_position: tuple[float, ...] | None = None
         self.work_offset: tuple[float, ...] | None = None
         self.position_confirmed = False
-        self.lost_position_reason: str | None = None  # set: only homing restores the position
+        self.lost_position_reason: str | None = None  # set: only a new statement restores it
         self.unconfirmed_reason = "no status report yet"
         self.alarm: p.Alarm | None = None
         self.reset_required = False
@@ -102,6 +106,12 @@ class GrblLink:
         self.garbled_seq = 0  # seq of the last unparseable line
         self.last_query_at = 0.0  # when '?' was last sent
         self.last_report_at = 0.0  # when a status report last came
+        # The parser state GRBL makes anew at every reset (gc_init): G54 active, no G92.
+        self.parser_reset = False  # a banner came since the driver last set the parser up
+        # Axis index -> the WCO a position statement set; a report's WCO must agree once the
+        # ack of seq ``offsets_since_seq`` has come.
+        self.expected_offsets: dict[int, float] | None = None
+        self.offsets_since_seq = 0
 
     # --- lifetime ----------------------------------------------------------------------------
 
@@ -144,11 +154,15 @@ class GrblLink:
     def command(self, line: str, timeout_s: float | None = None) -> list[p.GrblReply]:
         """Send one line, wait for its ``ok``; return the lines that came with it. ``error:N``
         raises (15 -> ``RigLimitError``, 9 -> ``RigAlarm``, others ``RigProtocolError``)."""
+        return self.execute(line, timeout_s).lines
+
+    def execute(self, line: str, timeout_s: float | None = None) -> Pending:
+        """``command``, returning the acknowledged ``Pending`` (its lines and ``ack_seq``)."""
         with self.waiting():
             pending = self.send(line)
             self.await_ack(pending, timeout_s or self.timeout_s)
             self.raise_for_result(pending)
-        return pending.lines
+        return pending
 
     def send(self, line: str, is_sync: bool = False) -> Pending:
         """Queue one line, waiting until its bytes fit GRBL's RX buffer (character counting)."""
@@ -346,13 +360,19 @@ class GrblLink:
         self.unconfirmed_reason = reason
 
     def lose_position(self, reason: str) -> None:
-        """The position is lost until the rig is homed."""
+        """The position is lost until the rig is homed or its position stated again."""
         self.position_confirmed = False
         self.lost_position_reason = reason
+        self.expected_offsets = None
+
+    def expect_offsets(self, offsets: dict[int, float] | None, since_seq: int) -> None:
+        """Check every later report's WCO against ``offsets`` (``None``: stop checking)."""
+        self.expected_offsets = offsets
+        self.offsets_since_seq = since_seq
 
     def alarm_error(self, prefix: str) -> RigAlarm:
         """The alarm, its meaning and the way out, for a refusal or a failed wait."""
-        remedy = "home() first" if self.lost_position_reason else "unlock() or home() first"
+        remedy = f"{REMEDY} first" if self.lost_position_reason else f"unlock() or {REMEDY} first"
         if self.alarm:
             return RigAlarm(
                 f"{prefix}: ALARM:{self.alarm.code} ({self.alarm.meaning}); {remedy}",
@@ -489,6 +509,21 @@ class GrblLink:
         if mpos is not None and report.state != "Home":  # homing moves the origin
             self.machine_position = mpos
             self.position_confirmed = True
+        if report.work_offset is not None:
+            self._check_offsets(report.work_offset)
+
+    def _check_offsets(self, reported: tuple[float, ...]) -> None:
+        expected = self.expected_offsets
+        if expected is None or self.parser_reset or self.status_seq <= self.offsets_since_seq:
+            return
+        for index, value in expected.items():
+            if index >= len(reported) or abs(reported[index] - value) > OFFSET_TOLERANCE:
+                shown = reported[index] if index < len(reported) else "none"
+                self.lose_position(
+                    f"the work offset changed behind the driver (WCO {p.AXIS_LETTERS[index]}="
+                    f"{shown}, the position statement set {value:.3f})"
+                )
+                return
 
     def _on_alarm(self, reply: p.Alarm) -> None:
         self.alarm = reply
@@ -504,6 +539,7 @@ class GrblLink:
     def _on_welcome(self, reply: p.Welcome) -> None:
         self.welcome = reply
         self.welcome_seq = self.seq
+        self.parser_reset = True
         self.reset_required = False
         self.resync_needed = False  # a reset empties GRBL's buffers: nothing is in flight
         if self.expecting_reset:
@@ -513,7 +549,7 @@ class GrblLink:
         else:
             error = RigAlarm(
                 f"controller reset itself (welcome banner 'Grbl {reply.version}' without a "
-                "reset request): position lost, home() required"
+                f"reset request): position lost, {REMEDY} required"
             )
             self.faults.append((self.seq, error))
             self._fail_all(error)

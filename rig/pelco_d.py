@@ -17,7 +17,7 @@ import threading
 import time
 from typing import NoReturn
 
-from . import protocol as p
+from . import pelco_d_protocol as p
 from .controller import Deadline, RigState, RigStatus, check_soft_limits, checked_targets
 from .errors import (
     RigAlarm,

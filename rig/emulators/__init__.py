@@ -1,7 +1,8 @@
 """Emulated rig controllers behind real pseudo-terminals, with fault injection.
 
-They are the drivers' test peers, written from the protocols' documentation: nothing here
-imports the drivers or ``rig/protocol.py``.
+They are the drivers' test peers, written from the firmware and the protocols' documentation:
+nothing here imports the drivers or their protocol modules (``grbl_protocol.py``,
+``pelco_d_protocol.py``), so that a misreading shared by both cannot hide.
 """
 
 from .grbl_emulator import GrblEmulator, default_settings

@@ -1,13 +1,16 @@
-"""An emulated GRBL 1.1 controller on a pseudo-terminal, written from the GRBL 1.1 interface
-documentation (not from the driver: the two are peers).
+"""An emulated GRBL 1.1h controller on a pseudo-terminal, written from the firmware (gnea/grbl:
+main.c, protocol.c, system.c, gcode.c, report.c), not from the driver: the two are peers.
 
 What it does like GRBL: the welcome banner at power-up and after a soft reset; ``ok`` /
-``error:N`` per line; ``ALARM:N`` with the alarm lock; ``<State|MPos:..|FS:..|Pn:..>`` on
-``?``; realtime ``!`` ``~`` 0x18 0x85; ``$J=`` jogs, ``$H`` homing on limit switches, ``$X``,
-``$$``, ``$N=value``, ``$G``, ``$I``, ``$#``; a 128-byte RX buffer that drops what does not fit
-(counted in ``rx_overflow_bytes`` so a test can fail on it) and a 15-block planner; moves
-that take time with speed and acceleration; soft limits (error:15 for jogs, ALARM:2 for
-G-code) and hard limits (ALARM:1). The machine has a true, physical position
+``error:N`` per line; ``ALARM:N`` with the alarm lock; status reports on ``?`` (see
+``grbl_reports``: WCO and Ov cadences); realtime ``!`` ``~`` 0x18 0x85; ``$J=`` jogs, ``$H``
+homing on limit switches (``grbl_homing``), ``$X``, ``$$``, ``$N=value``, ``$G``, ``$I``,
+``$#``, ``$N``; work coordinates G54..G59 kept in "EEPROM" across resets, G10 L2/L20, G92
+(``grbl_gcode``); a 128-byte RX buffer that drops what does not fit (counted in
+``rx_overflow_bytes`` so a test can fail on it) and a 15-block planner; moves that take time
+with speed and acceleration; soft limits (error:15 for jogs, ALARM:2 for G-code) and hard
+limits (ALARM:1). Power-up as main.c: the step counter at 0, Alarm if homing is enabled
+($22=1, HOMING_INIT_LOCK), else Idle. The machine has a true, physical position
 (``true_position``) apart from its step counter (``reported_position``): an abrupt halt or a
 power loss makes them differ until the next homing, as on a real machine.
 
@@ -24,16 +27,27 @@ import math
 import re
 from dataclasses import dataclass
 
-from .grbl_gcode import Block, GcodeError, Modal, interpret, parse_words, preprocess
+from . import grbl_reports as reports
+from .grbl_gcode import (
+    Block,
+    Coordinates,
+    GcodeError,
+    Modal,
+    end_program,
+    interpret,
+    parse_words,
+    preprocess,
+)
+from .grbl_homing import HomingCycle, closed_switches
 from .motion import VectorMove
 from .pty_device import PtyDevice
 
 RX_BUFFER_BYTES = 128
 PLANNER_BLOCKS = 15
 _REPORT_ORDER = "XYZABC"
-_INTEGER_SETTINGS = {0, 1, 2, 3, 4, 5, 6, 10, 13, 20, 21, 22, 23, 26, 30, 31, 32}
 _SETTING_LINE = re.compile(r"^\$(\d+)=(.*)$")
-HELP = "[HLP:$$ $# $G $I $N $x=val $Nx=line $J=line $SLP $C $X $H ~ ! ? ctrl-x]"
+_STARTUP_LINE = re.compile(r"^\$N(\d+)=(.*)$")
+STARTUP_LINES = 2  # N_STARTUP_LINE
 GARBAGE = b"\x9c#Gr\xfbl<Id\x00le|MP\xff\r\n"
 
 
@@ -82,21 +96,14 @@ class _Planned:
     jog: bool
 
 
-@dataclass
-class _Homing:
-    started_at: float
-    segments: list[list[tuple[float, float, float, float]]]  # per axis: (t0, t1, p0, p1)
-    fail_at: float | None
-    end_positions: list[float]
-
-
 class GrblEmulator(PtyDevice):
     """GRBL 1.1 with ``axes`` (e.g. ``"XYZA"``: a 4-axis build; positions are reported in this
     order). ``settings`` override ``default_settings``. ``start_position``: letter -> true
     position at power-up (the step counter starts at 0 regardless). ``force_origin``: built
     with HOMING_FORCE_SET_ORIGIN (home = 0; [OPT:] shows 'Z'). ``reset_on_open``: reset when
     the host opens the port, like an Arduino Uno on DTR; ``boot_s``: time until the banner,
-    during which input is lost."""
+    during which input is lost. ``coordinates`` (G54..G59, G28, G30) and ``startup_lines``
+    ($N0, $N1) are the EEPROM: they survive resets and power cycles."""
 
     def __init__(
         self,
@@ -124,6 +131,8 @@ class GrblEmulator(PtyDevice):
         self.reset_on_open = reset_on_open
         self.boot_s = boot_s
         self.version = version
+        self.coordinates = Coordinates(len(axes))
+        self.startup_lines = [""] * STARTUP_LINES
         start = start_position or {}
         self._physical = [float(start.get(a, 10.0)) for a in axes]
         self._counter = [0.0] * len(axes)
@@ -137,15 +146,15 @@ class GrblEmulator(PtyDevice):
         self._move: VectorMove | None = None
         self._blocked: Block | None = None  # a move waiting for room in the planner
         self._blocked_jog = False
-        self._dwell_s: float | None = None
+        self._synced: Block | None = None  # a block waiting for the planner to empty
         self._dwell_until: float | None = None
-        self._homing: _Homing | None = None
+        self._homing: HomingCycle | None = None
         self._holding = False
         self._jog_cancelling = False
         self._soft_limit_stopping = False
         self._critical = False
         self._report_requested = False
-        self._reports_until_wco = 0
+        self._counters = reports.ReportCounters()
         self._pressed: set[str] = set()
         self._closed_switches: set[str] = set()
         self._broken_switches: set[str] = set()
@@ -168,6 +177,17 @@ class GrblEmulator(PtyDevice):
         """Letter -> the step counter, what GRBL reports as MPos."""
         with self.lock:
             return dict(zip(self.axes, self._counter, strict=True))
+
+    def work_offset(self) -> dict[str, float]:
+        """Letter -> WCO: the selected work coordinate system + G92 (WPos = MPos - WCO)."""
+        with self.lock:
+            return dict(zip(self.axes, self._work_offset(), strict=True))
+
+    @property
+    def coordinate_system(self) -> str:
+        """The selected work coordinate system, ``G54`` .. ``G59``."""
+        with self.lock:
+            return f"G{54 + self.modal.coordinate_system}"
 
     @property
     def machine_state(self) -> str:
@@ -219,9 +239,10 @@ class GrblEmulator(PtyDevice):
             self._move
             or self._planner
             or self._homing
-            or self._dwell_s is not None
+            or self._dwell_until is not None
             or self._booting_until is not None
             or self._blocked
+            or self._synced
         )
 
     def on_host_open(self, now: float) -> None:
@@ -258,7 +279,7 @@ class GrblEmulator(PtyDevice):
             if now < self._booting_until:
                 return
             self._booting_until = None
-            self._announce()
+            self._initialise()
         self._advance_motion(dt)
         self._advance_homing(now)
         self._process_lines(now)
@@ -270,19 +291,42 @@ class GrblEmulator(PtyDevice):
         return self._last_tick or 0.0
 
     def _power_on(self, now: float, announce: bool = True) -> None:
+        """main(): the step counter cleared, Alarm if homing is enabled (HOMING_INIT_LOCK)."""
         self._halt_abruptly()
         self._counter = [0.0] * len(self.axes)
-        self._clear_buffers()
-        self.modal = Modal(g92_offset=[0.0] * len(self.axes))
         self.state = "Alarm" if self.settings[22] else "Idle"
-        self._reports_until_wco = 0
+        self._clear_buffers()
+        self._reset_parser()
         if announce:
             self._booting_until = now + self.boot_s
 
-    def _announce(self) -> None:
+    def _reset_parser(self) -> None:
+        """gc_init and the cleared system struct: a fresh parser state (G54, no G92) and the
+        report counters at zero, so the next report carries WCO."""
+        self.modal = Modal(len(self.axes))
+        self._counters = reports.ReportCounters()
+
+    def _initialise(self) -> None:
+        """The banner, then protocol_main_loop's checks: limits (CHECK_LIMITS_AT_INIT), the
+        alarm lock message, or the startup lines when not in alarm."""
         self.send(f"\r\nGrbl {self.version} ['$' for help]\r\n".encode())
+        if self.settings[21] and self._pins() & set(self.axes):
+            self.state = "Alarm"
+            self._line("[MSG:Check Limits]")
         if self.state == "Alarm":
             self._line("[MSG:'$H'|'$X' to unlock]")
+        else:
+            self._run_startup_lines()
+
+    def _run_startup_lines(self) -> None:
+        for line in self.startup_lines:
+            if line:
+                try:
+                    self._gcode(line, self._now(), startup=True)
+                    result = "ok"
+                except GcodeError as exc:
+                    result = f"error:{exc.code}"
+                self._line(f">{line}:{result}")
 
     def _soft_reset(self, now: float) -> None:
         moving = (
@@ -295,18 +339,18 @@ class GrblEmulator(PtyDevice):
             self._halt_abruptly()
             self._raise_alarm(code)
         self._clear_buffers()
-        self.modal = Modal(g92_offset=[0.0] * len(self.axes))
+        self._reset_parser()
         if self.state != "Alarm":
             self.state = "Idle"
-        self._reports_until_wco = 0
-        self._announce()
+        self._initialise()
 
     def _clear_buffers(self) -> None:
         self.rx.clear()
         self._planner.clear()
         self._move = None
         self._blocked = None
-        self._dwell_s = self._dwell_until = None
+        self._synced = None
+        self._dwell_until = None
         self._homing = None
         self._holding = self._jog_cancelling = self._soft_limit_stopping = False
         self._hold_complete = False
@@ -374,15 +418,12 @@ class GrblEmulator(PtyDevice):
         while True:
             if self._critical or self._homing or self._booting_until is not None:
                 return
-            if self._dwell_s is not None:
+            if self._synced is not None:
                 if self._move or self._planner:
-                    return  # G4 waits for the planner to empty, then dwells
-                if self._dwell_until is None:
-                    self._dwell_until = now + self._dwell_s
-                if now < self._dwell_until:
+                    return  # protocol_buffer_synchronize: wait for the planner to empty
+                block, self._synced = self._synced, None
+                if not self._execute_block(block, now):
                     return
-                self._dwell_s = self._dwell_until = None
-                self._ok()
             if self._blocked is not None:
                 if not self._plan(self._blocked, self._blocked_jog):
                     return
@@ -415,7 +456,7 @@ class GrblEmulator(PtyDevice):
 
     def _system_command(self, text: str, now: float) -> None:
         if text == "$":
-            self._line(HELP)
+            self._line(reports.HELP)
         elif text.startswith("$J="):
             self._jog(text[3:])
             return
@@ -425,9 +466,10 @@ class GrblEmulator(PtyDevice):
             if text == "$$":
                 if self.state in ("Run", "Hold"):
                     raise GcodeError(8)
-                self._print_settings()
+                for line in reports.settings_lines(self.settings):
+                    self._line(line)
             elif text == "$G":
-                self._line(self._parser_state())
+                self._line(reports.parser_state_line(self.modal))
             elif text == "$X":
                 if self.state == "Alarm":
                     self._line("[MSG:Caution: Unlocked]")
@@ -441,18 +483,36 @@ class GrblEmulator(PtyDevice):
                 self._start_homing(now)
                 return  # 'ok' when the cycle ends
             if text == "$I":
-                flags = "VZ" if self.force_origin else "V"
-                options = f"{flags},{PLANNER_BLOCKS},{RX_BUFFER_BYTES}"
-                self._line(f"[VER:{self.version}.20190830:omnipolar emulator]")
-                self._line(f"[OPT:{options}]")
+                info = reports.build_info_lines(
+                    self.version, self.force_origin, PLANNER_BLOCKS, RX_BUFFER_BYTES
+                )
+                for line in info:
+                    self._line(line)
             elif text == "$#":
-                self._print_parameters()
+                for line in reports.parameter_lines(self.coordinates, self.modal):
+                    self._line(line)
             elif text == "$N":
-                self._line("$N0=")
-                self._line("$N1=")
+                for number, line in enumerate(self.startup_lines):
+                    self._line(f"$N{number}={line}")
+            elif text.startswith("$N"):
+                self._store_startup_line(text, now)
             else:
                 self._write_setting(text)
         self._ok()
+
+    def _store_startup_line(self, text: str, now: float) -> None:
+        """``$Nx=block``: only when Idle; the block must parse (it is executed to check it)."""
+        match = _STARTUP_LINE.match(text)
+        if not match:
+            raise GcodeError(3)
+        if self.state != "Idle":
+            raise GcodeError(8)
+        number, line = int(match.group(1)), match.group(2)
+        if number >= STARTUP_LINES:
+            raise GcodeError(3)
+        if line:
+            self._gcode(line, now, startup=True)
+        self.startup_lines[number] = line
 
     def _write_setting(self, text: str) -> None:
         match = _SETTING_LINE.match(text)
@@ -469,13 +529,21 @@ class GrblEmulator(PtyDevice):
             raise GcodeError(4)
         if number == 20 and value and not self.settings[22]:
             raise GcodeError(10)
-        self.settings[number] = int(value) if number in _INTEGER_SETTINGS else value
+        if number == 22 and not value:
+            self.settings[20] = 0  # settings.c: disabling homing disables soft limits
+        integer = number in reports.INTEGER_SETTINGS
+        self.settings[number] = int(value) if integer else value
 
     def _jog(self, body: str) -> None:
         if self.state not in ("Idle", "Jog"):
             raise GcodeError(8)
         block = interpret(
-            parse_words(body), self.modal, self.axes, self._parser_position(), jog=True
+            parse_words(body),
+            self.modal,
+            self.coordinates,
+            self.axes,
+            self._parser_position(),
+            jog=True,
         )
         assert block.target is not None
         if self.settings[20] and not self._within_travel(block.target):
@@ -485,24 +553,57 @@ class GrblEmulator(PtyDevice):
         else:
             self._blocked, self._blocked_jog = block, True
 
-    def _gcode(self, text: str, now: float) -> None:
-        block = interpret(parse_words(text), self.modal, self.axes, self._parser_position())
-        if block.kind == "dwell":
-            self._dwell_s = block.dwell_s  # 'ok' once the dwell is over
+    def _gcode(self, text: str, now: float, startup: bool = False) -> None:
+        block = interpret(
+            parse_words(text), self.modal, self.coordinates, self.axes, self._parser_position()
+        )
+        if startup:
+            self._apply_offsets(block)  # at initialisation nothing moves: no sync needed
             return
-        if block.kind == "end":
+        if block.changes_offsets or block.dwell_s is not None or block.program_end:
+            self._synced = block  # executed (and acknowledged) once the planner is empty
+            return
+        self._execute_block(block, now)
+
+    def _execute_block(self, block: Block, now: float) -> bool:
+        """Carry out a checked block; False while it still waits (a dwell, a full planner)."""
+        if block.dwell_s is not None:
+            if self._dwell_until is None:
+                self._dwell_until = now + block.dwell_s
+            if now < self._dwell_until:
+                self._synced = block
+                return False
+            self._dwell_until = None
+            self._ok()
+            return True
+        self._apply_offsets(block)
+        if block.program_end:
+            end_program(self.modal)
+            self._counters.wco = 0
             self._line("[MSG:Pgm End]")
-        elif block.kind == "offset":
-            self._reports_until_wco = 0
-        elif block.kind == "move":
-            assert block.target is not None
+        if block.target is not None:
             if self.settings[20] and not self._within_travel(block.target):
                 self._soft_limit_violation()
-                return
+                return True
             if not self._plan(block, jog=False):
                 self._blocked, self._blocked_jog = block, False
-                return
+                return False
         self._ok()
+        return True
+
+    def _apply_offsets(self, block: Block) -> None:
+        """G10 / G5x / G92 take effect; a change of WCO makes the next report carry it."""
+        if block.coordinate_system is not None:
+            self.modal.coordinate_system = block.coordinate_system
+            self._counters.wco = 0
+        if block.coordinate_write is not None:
+            slot, values = block.coordinate_write
+            self.coordinates.slots[slot] = list(values)
+            if slot == self.modal.coordinate_system:
+                self._counters.wco = 0
+        if block.g92_offset is not None:
+            self.modal.g92_offset = list(block.g92_offset)
+            self._counters.wco = 0
 
     def _soft_limit_violation(self) -> None:
         if self._move is not None or self._planner:
@@ -538,6 +639,10 @@ class GrblEmulator(PtyDevice):
         if self._move is not None:
             return self._move.target
         return tuple(self._counter)
+
+    def _work_offset(self) -> list[float]:
+        system = self.coordinates.slots[self.modal.coordinate_system]
+        return [s + g for s, g in zip(system, self.modal.g92_offset, strict=True)]
 
     def _plan(self, block: Block, jog: bool) -> bool:
         """Queue a move; False when the planner is full (the line then waits)."""
@@ -617,89 +722,42 @@ class GrblEmulator(PtyDevice):
             return 0.0, travel
         return -travel, 0.0
 
-    def _switch_position(self, index: int) -> float:
-        """Where the limit switch is, in true (physical) coordinates."""
-        negative = bool(int(self.settings[23]) & (1 << index))
-        pulloff = self.settings[27]
-        if self.force_origin:
-            return -pulloff if negative else pulloff
-        return -self.settings[130 + index] if negative else 0.0
-
     def _pins(self) -> set[str]:
-        pins = set(self._pressed)
-        for index, letter in enumerate(self.axes):
-            if letter in self._broken_switches:
-                continue
-            switch = self._switch_position(index)
-            negative = bool(int(self.settings[23]) & (1 << index))
-            position = self._physical[index]
-            if (position <= switch + 1e-9) if negative else (position >= switch - 1e-9):
-                pins.add(letter)
-        return pins
+        return set(self._pressed) | closed_switches(
+            self.settings, self.axes, self._physical, self.force_origin, self._broken_switches
+        )
 
     # --- homing ------------------------------------------------------------------------------
 
     def _start_homing(self, now: float) -> None:
         if not self.settings[22]:
             raise GcodeError(5)
-        seek = self.settings[25] / 60.0
-        locate = self.settings[24] / 60.0
-        pulloff = self.settings[27]
-        debounce = self.settings[26] / 1000.0
-        segments, ends, fail_at = [], [], None
-        for index, letter in enumerate(self.axes):
-            direction = -1.0 if int(self.settings[23]) & (1 << index) else 1.0
-            switch = self._switch_position(index)
-            start = self._physical[index]
-            search = max(0.0, (switch - start) * direction)
-            limit = 1.5 * self.settings[130 + index]
-            if letter in self._broken_switches or search > limit:
-                fail = limit / seek
-                fail_at = fail if fail_at is None else min(fail_at, fail)
-                segments.append([(0.0, fail, start, start + direction * limit)])
-                ends.append(start)
-                continue
-            clear = switch - direction * pulloff
-            t, plan = 0.0, []
-            for target, rate, pause in (
-                (switch, seek, debounce),
-                (clear, locate, 0.0),
-                (switch, locate, debounce),
-                (clear, locate, 0.0),
-            ):
-                position = plan[-1][3] if plan else start
-                duration = abs(target - position) / rate
-                plan.append((t, t + duration, position, target))
-                t += duration + pause
-            segments.append(plan)
-            ends.append(clear)
         self.state = "Home"
-        self._homing = _Homing(now, segments, fail_at, ends)
+        self._homing = HomingCycle.plan(
+            self.settings,
+            self.axes,
+            self._physical,
+            self.force_origin,
+            self._broken_switches,
+            now,
+        )
 
     def _advance_homing(self, now: float) -> None:
         homing = self._homing
         if homing is None:
             return
-        elapsed = now - homing.started_at
-        done = True
-        for index, plan in enumerate(homing.segments):
-            position = plan[-1][3]
-            for t0, t1, p0, p1 in plan:
-                if elapsed < t1:
-                    position = (
-                        p0 + (p1 - p0) * max(0.0, elapsed - t0) / (t1 - t0) if elapsed >= t0 else p0
-                    )
-                    done = False
-                    break
+        positions, done = homing.positions(now)
+        for index, position in enumerate(positions):
             step = position - self._physical[index]
             self._physical[index] += step
             self._counter[index] += step
-        if homing.fail_at is not None and elapsed >= homing.fail_at:
+        if homing.failed(now):
             self._homing = None
             self._raise_alarm(9)
             self._line("ok")  # GRBL still acknowledges the $H line, then re-initialises
             self._clear_buffers()
-            self._announce()
+            self._reset_parser()
+            self._initialise()
             return
         if not done:
             return
@@ -708,6 +766,7 @@ class GrblEmulator(PtyDevice):
             self._physical[index] = homing.end_positions[index]
             self._counter[index] = homing.end_positions[index]  # counter = truth again
         self.state = "Idle"
+        self._run_startup_lines()  # system.c: the startup lines run after a successful $H
         self._ok()
 
     # --- reports -----------------------------------------------------------------------------
@@ -721,55 +780,24 @@ class GrblEmulator(PtyDevice):
         if not self._report_requested or self._booting_until is not None:
             return
         self._report_requested = False
-        mask = int(self.settings[10])
-        offset = self.modal.g92_offset
-        if mask & 1:
-            fields = ["MPos:" + _coords(self._counter)]
-        else:
-            work = [c - o for c, o in zip(self._counter, offset, strict=True)]
-            fields = ["WPos:" + _coords(work)]
-        speed = self._move.velocity * 60.0 if self._move else 0.0
-        fields.append(f"FS:{speed:.0f},0")
-        pins = self._pins()
-        if pins:
-            fields.append("Pn:" + "".join(sorted(pins)))
-        if mask & 2:
-            used = len(self._planner) + (1 if self._move else 0)
-            fields.append(f"Bf:{PLANNER_BLOCKS - used},{RX_BUFFER_BYTES - len(self.rx)}")
-        if self._reports_until_wco <= 0:
-            fields.append("WCO:" + _coords(offset))
-            self._reports_until_wco = 10 if self.busy() else 30
-        self._reports_until_wco -= 1
-        report = f"<{self._state_text()}|{'|'.join(fields)}>"
+        used = len(self._planner) + (1 if self._move else 0)
+        accessories = {"M3": "S", "M4": "C"}.get(self.modal.spindle, "")
+        accessories += "F" if self.modal.coolant == "M8" else ""
+        machine = reports.Machine(
+            state_text=self._state_text(),
+            state=self.state,
+            machine_position=list(self._counter),
+            work_offset=self._work_offset(),
+            report_mask=int(self.settings[10]),
+            speed_per_min=self._move.velocity * 60.0 if self._move else 0.0,
+            pins="".join(sorted(self._pins())),
+            planner_blocks_free=PLANNER_BLOCKS - used,
+            rx_bytes_free=RX_BUFFER_BYTES - len(self.rx),
+            accessories=accessories,
+        )
+        report = reports.status_report(machine, self._counters)
         if self._corrupt_next_status:
             self._corrupt_next_status = False
             report = report.replace(".", ".#", 1)
         self.status_reports_sent += 1
         self._line(report)
-
-    def _print_settings(self) -> None:
-        for number in sorted(self.settings):
-            value = self.settings[number]
-            text = f"{int(value)}" if number in _INTEGER_SETTINGS else f"{value:.3f}"
-            self._line(f"${number}={text}")
-
-    def _parser_state(self) -> str:
-        motion = f"G{int(self.modal.motion)}" if self.modal.motion != 80.0 else "G80"
-        units = "G20" if self.modal.inches else "G21"
-        distance = "G91" if self.modal.incremental else "G90"
-        return (
-            f"[GC:{motion} G54 G17 {units} {distance} G94 {self.modal.spindle} M9 T0 "
-            f"F{self.modal.feed_per_min:g} S0]"
-        )
-
-    def _print_parameters(self) -> None:
-        zeros = _coords([0.0] * len(self.axes))
-        for name in ("G54", "G55", "G56", "G57", "G58", "G59", "G28", "G30"):
-            self._line(f"[{name}:{zeros}]")
-        self._line(f"[G92:{_coords(self.modal.g92_offset)}]")
-        self._line("[TLO:0.000]")
-        self._line(f"[PRB:{zeros}:0]")
-
-
-def _coords(values: list[float] | tuple[float, ...]) -> str:
-    return ",".join(f"{v:.3f}" if abs(v) >= 0.0005 else "0.000" for v in values)

@@ -88,10 +88,13 @@ def test_alarm_lock_unlock_and_error_codes(raw):
         "$Q": "error:3",
         "G1X1": "error:22",
         "G0X1X2": "error:25",
-        "G0G1X1": "error:21",
+        "G0G1X1": "error:24",  # two axis commands (gcode.c checks this before the groups)
+        "G90G91X1": "error:21",
         "G1" + "X1" * 40: "error:11",
         "$J=X1": "error:22",
-        "$J=G2X1F9": "error:16",
+        "$J=G54X1F9": "error:16",  # only G20/21, G90/91 and G53 in a jog
+        "$J=M3X1F9": "error:16",
+        "$J=T1X1F9": "error:36",  # a jog uses F, N and the axis words only
         "G4": "error:28",
         "$20=1.5x": "error:2",
         "$110=-5": "error:4",

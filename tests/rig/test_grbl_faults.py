@@ -124,10 +124,11 @@ def test_reset_by_itself_while_idle_loses_the_position(idle_rig, grbl_emulator, 
 def test_reset_by_itself_without_homing_is_not_confirmed_by_a_report(
     make_grbl_emulator, make_rig, wait_for
 ):
-    """Without homing GRBL comes back Idle at counter 0: only the banner says it was reset."""
+    """Without homing GRBL comes back Idle: only the banner (and G54 in $G) says it was reset."""
     emulator = make_grbl_emulator(settings={20: 0, 22: 0}, start_position={"X": 0.0})
     rig = make_rig(emulator.port, limits={"rail_mm": (0.0, 400.0)})
-    assert rig.connect() is RigState.IDLE  # no banner: the counter is the user's origin
+    assert rig.connect() is RigState.UNKNOWN  # Idle, but nothing says where the rig is
+    rig.set_position(rail_mm=0.0, turntable_deg=0.0)
     rig.move_to(rail_mm=50.0)
     rig.wait_idle(timeout_s=5)
     emulator.reset_by_itself()

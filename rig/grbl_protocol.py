@@ -1,22 +1,18 @@
-"""Bytes <-> typed commands and replies for GRBL 1.1 and Pelco-D, and nothing else.
+"""Bytes <-> typed GRBL 1.1 commands and replies, and nothing else.
 
-No I/O and no state beyond a line splitter: the drivers (``grbl.py``, ``pelco_d.py``) own the
-port and the state machine. Malformed input raises ``RigProtocolError`` naming what was
-expected and what came.
+No I/O and no state beyond a line splitter: ``grbl_link.py`` owns the port and ``grbl.py`` the
+state machine. Malformed input raises ``RigProtocolError`` naming what was expected and what
+came. Written from the GRBL 1.1h firmware (gnea/grbl: report.c prints every line parsed here).
 """
 
 from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from .errors import RigProtocolError
 from .grbl_codes import alarm_meaning, error_meaning
-
-# ---------------------------------------------------------------------------------------------
-# GRBL 1.1
-# ---------------------------------------------------------------------------------------------
 
 # Realtime commands: single bytes GRBL acts on at once; they never enter its RX buffer.
 STATUS_QUERY = b"?"
@@ -33,6 +29,8 @@ _WELCOME = re.compile(r"^Grbl(?:HAL)? (\S+) \[.*help.*\]$")
 _NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)$")
 _SETTING = re.compile(r"^\$(\d+)=(\S+)$")
 _STARTUP = re.compile(r"^>(.*):(ok|error:\d+)$")
+_STARTUP_BLOCK = re.compile(r"^\$N(\d)=(.*)$")
+_COORDINATE_SYSTEM = re.compile(r"G0*5[4-9](?![\d.])")  # G55, also inside "G55X0" or "G055"
 _STATES = ("Idle", "Run", "Hold", "Jog", "Alarm", "Door", "Check", "Home", "Sleep")
 
 
@@ -117,7 +115,27 @@ class StartupLine:
     result: str
 
 
-GrblReply = Ok | Error | Alarm | Welcome | StatusReport | Setting | Message | Feedback | StartupLine
+@dataclass(frozen=True)
+class StartupBlock:
+    """``$N0=G20``, one line of the ``$N`` print-out: a block GRBL runs at every initialisation
+    (power-up, reset) unless it starts in alarm."""
+
+    number: int
+    line: str
+
+
+GrblReply = (
+    Ok
+    | Error
+    | Alarm
+    | Welcome
+    | StatusReport
+    | Setting
+    | Message
+    | Feedback
+    | StartupLine
+    | StartupBlock
+)
 
 
 def parse_grbl_line(line: str) -> GrblReply:
@@ -140,6 +158,9 @@ def parse_grbl_line(line: str) -> GrblReply:
         match = _SETTING.match(line)
         if match:
             return Setting(int(match.group(1)), _float_field(line, match.group(2)))
+        match = _STARTUP_BLOCK.match(line)
+        if match:
+            return StartupBlock(int(match.group(1)), match.group(2))
     match = _STARTUP.match(line)
     if match:
         return StartupLine(match.group(1), match.group(2))
@@ -148,7 +169,7 @@ def parse_grbl_line(line: str) -> GrblReply:
         return Welcome(match.group(1))
     raise RigProtocolError(
         f"unrecognised GRBL line {line!r}: expected ok, error:N, ALARM:N, <status>, [MSG:..], "
-        "$N=value or the welcome banner"
+        "$N=value, $Nn=line or the welcome banner"
     )
 
 
@@ -281,185 +302,69 @@ def format_setting(number: int, value: float) -> str:
     return f"${int(number)}={format_number(value).rstrip('0').rstrip('.') or '0'}"
 
 
-# ---------------------------------------------------------------------------------------------
-# Pelco-D
-# ---------------------------------------------------------------------------------------------
+# --- work coordinates ------------------------------------------------------------------------
+# GRBL keeps six work coordinate systems G54..G59 in EEPROM ($# prints them); WCO = the active
+# one + G92 + the tool length offset (on Z), and WPos = MPos - WCO (report.c). A reset makes
+# the parser state anew (gc_init): G54 active, G92 and the tool length offset zero.
 
-PELCO_SYNC = 0xFF
-PELCO_FRAME_BYTES = 7  # sync, address, command 1, command 2, data 1, data 2, checksum
-PELCO_GENERAL_REPLY_BYTES = 4  # sync, address, alarm information, checksum
-PELCO_MAX_SPEED_LEVEL = 0x3F
-
-# command 2 bits of the standard command set
-PELCO_RIGHT, PELCO_LEFT, PELCO_UP, PELCO_DOWN = 0x02, 0x04, 0x08, 0x10
-# extended commands (command 2, bit 0 set)
-PELCO_SET_PRESET, PELCO_CLEAR_PRESET, PELCO_GO_TO_PRESET = 0x03, 0x05, 0x07
-PELCO_REMOTE_RESET, PELCO_ALARM_ACK = 0x0F, 0x19
-PELCO_SET_PAN, PELCO_SET_TILT = 0x4B, 0x4D
-PELCO_QUERY_PAN, PELCO_QUERY_TILT = 0x51, 0x53
-PELCO_PAN_REPLY, PELCO_TILT_REPLY = 0x59, 0x5B
-PELCO_REPLY_FOR_QUERY = {PELCO_QUERY_PAN: PELCO_PAN_REPLY, PELCO_QUERY_TILT: PELCO_TILT_REPLY}
+STATEMENT_SYSTEM = "G55"  # the work coordinate system a position statement is stated in
+STATEMENT_P = 2  # its G10 P number (P1 = G54 ... P6 = G59)
+TOOL_LENGTH_AXIS = "Z"  # GRBL's default TOOL_LENGTH_OFFSET_AXIS
 
 
-def pelco_checksum(body: bytes) -> int:
-    """Sum of the bytes after the sync byte, modulo 256."""
-    return sum(body) & 0xFF
+def format_position_statement(values: dict[str, float]) -> str:
+    """``G10L20P2X..A..G55``: make the current position read ``values`` in G55 (L20 computes the
+    offsets from the current position, P2 stores them in G55's EEPROM slot) and select G55, in
+    one block so that no report shows one without the other."""
+    if not values:
+        raise ValueError("a position statement needs at least one axis value")
+    words = "".join(f"{letter.upper()}{format_number(v)}" for letter, v in values.items())
+    return f"G10L20P{STATEMENT_P}{words}{STATEMENT_SYSTEM}"
 
 
-@dataclass(frozen=True)
-class PelcoFrame:
-    """One 7-byte Pelco-D message (a command to the head, or its extended reply)."""
-
-    address: int
-    command1: int
-    command2: int
-    data1: int = 0
-    data2: int = 0
-
-    def __post_init__(self) -> None:
-        for name in ("address", "command1", "command2", "data1", "data2"):
-            value = getattr(self, name)
-            if not 0 <= value <= 0xFF:
-                raise ValueError(f"Pelco-D {name} must be a byte 0..255, got {value!r}")
-
-    @property
-    def data(self) -> int:
-        """data1:data2 as one 16-bit value (positions, in hundredths of a degree)."""
-        return self.data1 << 8 | self.data2
-
-    def to_bytes(self) -> bytes:
-        body = bytes((self.address, self.command1, self.command2, self.data1, self.data2))
-        return bytes((PELCO_SYNC,)) + body + bytes((pelco_checksum(body),))
-
-
-@dataclass(frozen=True)
-class PelcoGeneralReply:
-    """The 4-byte acknowledgement of a command: address and alarm information."""
-
-    address: int
-    alarms: int
-
-
-def pelco_stop(address: int) -> PelcoFrame:
-    return PelcoFrame(address, 0, 0, 0, 0)
-
-
-def pelco_pan_tilt(address: int, pan_speed_level: int, tilt_speed_level: int) -> PelcoFrame:
-    """Move at speed: positive pan = right, positive tilt = up; levels -63..63, 0 = that axis
-    stops."""
-    for name, level in (("pan", pan_speed_level), ("tilt", tilt_speed_level)):
-        if not -PELCO_MAX_SPEED_LEVEL <= level <= PELCO_MAX_SPEED_LEVEL:
-            raise ValueError(f"{name} speed level must be -63..63, got {level!r}")
-    command2 = 0
-    if pan_speed_level:
-        command2 |= PELCO_RIGHT if pan_speed_level > 0 else PELCO_LEFT
-    if tilt_speed_level:
-        command2 |= PELCO_UP if tilt_speed_level > 0 else PELCO_DOWN
-    return PelcoFrame(address, 0, command2, abs(pan_speed_level), abs(tilt_speed_level))
-
-
-def pelco_extended(address: int, opcode: int, value: int = 0) -> PelcoFrame:
-    """An extended command: opcode in command 2, a 16-bit value in data1:data2."""
-    if not 0 <= value <= 0xFFFF:
-        raise ValueError(f"Pelco-D data must be 0..65535, got {value!r}")
-    return PelcoFrame(address, 0, opcode, value >> 8, value & 0xFF)
-
-
-def pelco_preset(address: int, opcode: int, preset: int) -> PelcoFrame:
-    """Set (0x03), clear (0x05) or go to (0x07) preset 1..255."""
-    if opcode not in (PELCO_SET_PRESET, PELCO_CLEAR_PRESET, PELCO_GO_TO_PRESET):
-        raise ValueError(f"not a preset opcode: 0x{opcode:02X}")
-    if not 1 <= preset <= 0xFF:
-        raise ValueError(f"preset number must be 1..255, got {preset!r}")
-    return PelcoFrame(address, 0, opcode, 0, preset)
-
-
-def pan_to_hundredths(pan_deg: float) -> int:
-    """Pan angle -> 0..35999 hundredths of a degree (wrapped into [0, 360))."""
-    if not math.isfinite(pan_deg):
-        raise ValueError(f"pan angle must be finite, got {pan_deg!r}")
-    return round(pan_deg * 100.0) % 36000
-
-
-def tilt_to_hundredths(tilt_deg: float) -> int:
-    """Tilt angle in [-90, 90] -> hundredths of a degree; below level wraps (-5 -> 35500)."""
-    if not (math.isfinite(tilt_deg) and -90.0 <= tilt_deg <= 90.0):
-        raise ValueError(f"tilt angle must be in [-90, 90] degrees, got {tilt_deg!r}")
-    return round(tilt_deg * 100.0) % 36000
-
-
-def pan_from_hundredths(value: int) -> float:
-    if not 0 <= value < 36000:
-        raise RigProtocolError(f"pan position must be 0..35999 hundredths, got {value}")
-    return value / 100.0
-
-
-def tilt_from_hundredths(value: int) -> float:
-    if not 0 <= value < 36000:
-        raise RigProtocolError(f"tilt position must be 0..35999 hundredths, got {value}")
-    return value / 100.0 if value <= 18000 else value / 100.0 - 360.0
-
-
-def parse_pelco_frame(frame: bytes, address: int) -> PelcoFrame:
-    """Check a 7-byte reply (sync, address, checksum) and return it."""
-    if len(frame) != PELCO_FRAME_BYTES or frame[0] != PELCO_SYNC:
-        raise RigProtocolError(f"Pelco-D reply {frame.hex(' ')}: expected 7 bytes starting 0xFF")
-    expected = pelco_checksum(frame[1:6])
-    if frame[6] != expected:
+def active_coordinate_system(parser_state: str) -> str:
+    """The work coordinate system in ``$G``'s text, e.g. ``G0 G55 G17 ...`` -> ``G55``."""
+    match = _COORDINATE_SYSTEM.search(parser_state)
+    if not match:
         raise RigProtocolError(
-            f"Pelco-D reply {frame.hex(' ')}: checksum 0x{frame[6]:02X}, expected 0x{expected:02X}"
+            f"parser state {parser_state!r} names no work coordinate system (expected G54..G59)"
         )
-    if frame[1] != address:
+    return "G" + match.group(0).lstrip("G0")
+
+
+def selects_coordinate_system(block: str) -> bool:
+    """Whether a (startup) block selects a work coordinate system (GRBL stores blocks upper-case
+    without spaces)."""
+    return bool(_COORDINATE_SYSTEM.search(block.upper()))
+
+
+def parse_parameters(replies: list[GrblReply]) -> dict[str, tuple[float, ...]]:
+    """``$#``'s lines -> {"G54": (x, y, ...), ..., "G92": (...), "TLO": (z,), "PRB": (...)}
+    (the probe's success flag after its ':' is dropped)."""
+    parameters = {}
+    for reply in replies:
+        if isinstance(reply, Feedback) and (reply.kind[0] == "G" or reply.kind in ("TLO", "PRB")):
+            text = reply.text.split(":", 1)[0]
+            parameters[reply.kind] = _floats(f"[{reply.kind}:{reply.text}]", text)
+    for name in ("G54", "G92", "TLO"):
+        if name not in parameters:
+            raise RigProtocolError(f"'$#' printed no [{name}:...] line; got {sorted(parameters)}")
+    return parameters
+
+
+def work_offset(
+    parameters: dict[str, tuple[float, ...]], system: str, axis_count: int
+) -> tuple[float, ...]:
+    """WCO of ``system`` as GRBL computes it: its offsets + G92 (+ the tool length offset on Z)."""
+    if system not in parameters:
+        raise RigProtocolError(f"'$#' printed no [{system}:...] line")
+    coordinates, g92 = parameters[system], parameters["G92"]
+    if len(coordinates) < axis_count or len(g92) < axis_count:
         raise RigProtocolError(
-            f"Pelco-D reply {frame.hex(' ')}: from address {frame[1]}, expected {address}"
+            f"'$#' has {len(coordinates)} values per system; the rig needs {axis_count} axes"
         )
-    return PelcoFrame(frame[1], frame[2], frame[3], frame[4], frame[5])
-
-
-def parse_pelco_general_reply(reply: bytes, address: int, sent: bytes) -> PelcoGeneralReply:
-    """Check a 4-byte general reply; its checksum is the sent command's plus the alarm byte."""
-    if len(reply) != PELCO_GENERAL_REPLY_BYTES or reply[0] != PELCO_SYNC:
-        raise RigProtocolError(
-            f"Pelco-D general reply {reply.hex(' ')}: expected 4 bytes starting 0xFF"
-        )
-    expected = (sent[6] + reply[2]) & 0xFF
-    if reply[3] != expected:
-        raise RigProtocolError(
-            f"Pelco-D general reply {reply.hex(' ')}: checksum 0x{reply[3]:02X}, "
-            f"expected 0x{expected:02X}"
-        )
-    if reply[1] != address:
-        raise RigProtocolError(
-            f"Pelco-D general reply {reply.hex(' ')}: from address {reply[1]}, expected {address}"
-        )
-    return PelcoGeneralReply(reply[1], reply[2])
-
-
-@dataclass
-class PelcoReplyReader:
-    """Finds the expected reply in the received bytes, skipping noise before the sync byte."""
-
-    expected_bytes: int
-    noise: bytearray = field(default_factory=bytearray)
-    _buffer: bytearray = field(default_factory=bytearray)
-
-    def feed(self, data: bytes) -> bytes | None:
-        """Add bytes; return the candidate reply once ``expected_bytes`` from a sync byte came."""
-        self._buffer += data
-        start = self._buffer.find(bytes((PELCO_SYNC,)))
-        if start < 0:
-            self.noise += self._buffer
-            self._buffer.clear()
-            return None
-        if start:
-            self.noise += self._buffer[:start]
-            del self._buffer[:start]
-        if len(self._buffer) < self.expected_bytes:
-            return None
-        reply = bytes(self._buffer[: self.expected_bytes])
-        del self._buffer[: self.expected_bytes]
-        return reply
-
-    @property
-    def leftover(self) -> bytes:
-        return bytes(self._buffer)
+    offset = [c + g for c, g in zip(coordinates, g92, strict=False)][:axis_count]
+    tool = AXIS_LETTERS.index(TOOL_LENGTH_AXIS)
+    if tool < len(offset):
+        offset[tool] += parameters["TLO"][0]
+    return tuple(offset)
