@@ -43,8 +43,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import logging
-import time
 from collections.abc import Iterable, Mapping
 
 from . import grbl_protocol as p
@@ -67,14 +65,9 @@ from .errors import (
     RigProtocolError,
     RigTimeout,
 )
-from .grbl_link import BUSY_STATES, OFFSET_TOLERANCE, REMEDY, GrblLink, Pending
+from .grbl_frame import RigFrame, log, machine_values
+from .grbl_link import BUSY_STATES, REMEDY, GrblLink, Pending
 from .grbl_settings import controller_limits, default_feed, stopping_time_s
-
-log = logging.getLogger(__name__)
-NO_STATEMENT = (
-    "no position statement in effect: GRBL without homing ($22=0) starts Idle at MPos 0 after "
-    "every power-up or reset, wherever the rig is"
-)
 
 DEFAULT_AXES = {"x": "rail_mm", "a": "turntable_deg"}
 _STATE_OF = {
@@ -158,8 +151,7 @@ class GrblRig:
         # Survive reconnects: a lost position stays lost until home() or set_position(), and
         # the statement is re-checked against the controller on every connection.
         self._lost_position_reason: str | None = None
-        self._statement: PositionStatement | None = None
-        self._frame_link: GrblLink | None = None  # the link whose work coordinates were read
+        self._frame = RigFrame(self._letter, port)
         self._settings: dict[int, float] = {}
         self._options = ""
 
@@ -191,13 +183,13 @@ class GrblRig:
         """How the position was last established (``home`` or ``set_position``, the values,
         when), for a report; ``None`` before any. Check ``position_known`` for whether it is
         still in effect."""
-        return self._statement
+        return self._frame.statement
 
     @property
     def limits(self) -> dict[str, tuple[float, float]]:
         """The soft limits moves are checked against, in the rig's coordinates: yours
         intersected with the controller's (machine travel, shifted by a statement's offsets)."""
-        offsets = self._offsets()
+        offsets = self._frame.offsets()
         controller = {
             name: (low - offsets[name], high - offsets[name])
             for name, (low, high) in controller_limits(
@@ -367,18 +359,12 @@ class GrblRig:
             link.await_ack(pending, timeout_s or self.homing_timeout_s, liveness=False)
             with link.lock:
                 link.raise_for_result(pending)
-        link.command("G54")  # the homed frame is machine coordinates: leave a stated one
+        self._frame.homed(link)
         with link.lock:
             link.lost_position_reason = self._lost_position_reason = None
             link.alarm = None
-            link.parser_reset = False
-            link.expect_offsets(None, 0)
-            self._frame_link = link
-            self._statement = PositionStatement(
-                "home", None, time.time(), {n: 0.0 for n in self._letter}, "$H homing cycle"
-            )
         position = self.position()
-        self._statement = dataclasses.replace(self._statement, values=position)
+        self._frame.statement = dataclasses.replace(self._frame.statement, values=position)
         log.info("rig on %s homed ($H): %s", self.port, _format(position))
         return position
 
@@ -401,7 +387,7 @@ class GrblRig:
         values = {name: float(p.format_number(v)) for name, v in values.items()}
         link = self.link
         report = link.fresh_report()
-        if report.state in BUSY_STATES or report.state == "Sleep":
+        if report.state in BUSY_STATES or report.state in ("Sleep", "Check"):
             raise RigError(
                 f"set_position() refused: the controller is {report.state}; stop() or "
                 "wait_idle() first (the position is stated with the rig at rest)"
@@ -412,47 +398,8 @@ class GrblRig:
             self.reset()
         if link.fresh_report().state == "Alarm":
             link.command("$X")
-        link.command("G92.1")
-        pending = link.execute(
-            p.format_position_statement({self._letter[n]: v for n, v in values.items()})
-        )
-        system = p.active_coordinate_system(self.parser_state())
-        parameters = p.parse_parameters(link.command("$#"))
-        if system != p.STATEMENT_SYSTEM:
-            raise RigProtocolError(
-                f"after G10 L20 P{p.STATEMENT_P} ... {p.STATEMENT_SYSTEM} the controller shows "
-                f"{system} active; the position statement did not take"
-            )
-        offsets = self._statement_offsets(parameters)
-        link.fresh_report()
-        with link.lock:
-            machine = self._machine_values(link)
-            read = {n: round(machine[n] - offsets[n], 3) for n in self._letter}
-            wrong = {n: read[n] for n in values if abs(read[n] - values[n]) > 2 * OFFSET_TOLERANCE}
-            if wrong:
-                link.lose_position("a position statement was read back wrong")
-                raise RigProtocolError(
-                    f"after the position statement {values} the controller reads {read} "
-                    f"(MPos {machine}, WCO {offsets}); not trusted"
-                )
-            link.lost_position_reason = self._lost_position_reason = None
-            link.alarm = None
-            link.parser_reset = False
-            link.expect_offsets(self._offset_indices(offsets), pending.ack_seq)
-            self._frame_link = link
-            self._statement = PositionStatement(
-                "set_position",
-                values,
-                time.time(),
-                offsets,
-                f"G92.1, {pending.line}: WCO {_format(offsets)} in G55 at MPos {_format(machine)}",
-            )
-        log.info(
-            "rig on %s: position stated with set_position(): %s (G55 offsets %s)",
-            self.port,
-            _format(values),
-            _format(offsets),
-        )
+        self._frame.state_position(link, values)
+        self._lost_position_reason = None
         return self.position()
 
     def unlock(self) -> RigState:
@@ -465,7 +412,7 @@ class GrblRig:
             self.reset()
         link.command("$X")
         link.fresh_report()
-        self._restore_frame(link)
+        self._frame.restore(link)
         return self.state
 
     def reset(self, timeout_s: float | None = None) -> RigState:
@@ -475,7 +422,7 @@ class GrblRig:
         link = self.link
         link.soft_reset(timeout_s)
         link.fresh_report(timeout_s)
-        self._restore_frame(link)
+        self._frame.restore(link)
         return self.state
 
     # --- motion ------------------------------------------------------------------------------
@@ -490,7 +437,7 @@ class GrblRig:
         current = self._ready_to_move()
         check_soft_limits(targets, self.limits)
         feed = self._feed_for(targets, feed_per_min)
-        line = p.format_jog(self._machine_targets(targets), feed)
+        line = p.format_jog(self._frame.machine_targets(targets), feed)
         self._start_motion([line], expected_state="Jog")
         return {**current, **targets}
 
@@ -515,7 +462,7 @@ class GrblRig:
             targets = checked_targets(waypoint, self.axis_names)
             check_soft_limits(targets, limits)
             feed = self._feed_for(targets, feed_per_min)
-            lines.append(p.format_linear_move(self._machine_targets(targets), feed))
+            lines.append(p.format_linear_move(self._frame.machine_targets(targets), feed))
         if lines:
             self._start_motion(lines, expected_state="Run")
         return len(lines)
@@ -603,7 +550,7 @@ class GrblRig:
         if not self._settings and link.controller_state == "Idle":
             self._load_settings()  # the controller's soft limits and max rates
         self._ensure_frame(link)
-        self._restore_frame(link)
+        self._frame.restore(link)
         with link.lock:
             state = self._state_of(link)
             if state is RigState.ALARM:
@@ -659,11 +606,6 @@ class GrblRig:
             return float(feed)
         return default_feed(self._settings, [self._letter[n] for n in targets])
 
-    def _machine_targets(self, targets: Mapping[str, float]) -> dict[str, float]:
-        """Axis letter -> machine coordinate of each target (the statement's offsets added)."""
-        offsets = self._offsets()
-        return {self._letter[n]: v + offsets[n] for n, v in targets.items()}
-
     def _load_settings(self) -> dict[int, float]:
         replies = self.link.command("$$")
         settings = {r.number: r.value for r in replies if isinstance(r, p.Setting)}
@@ -675,120 +617,14 @@ class GrblRig:
         self.build_info()
         return settings
 
-    # --- internals: the frame of the positions -----------------------------------------------
-
-    def _offsets(self) -> dict[str, float]:
-        """Axis name -> machine position minus axis value (all 0 unless a position statement)."""
-        statement = self._statement
-        if statement is not None and statement.method == "set_position":
-            return dict(statement.offsets)
-        return {name: 0.0 for name in self._letter}
-
-    def _offset_indices(self, offsets: Mapping[str, float]) -> dict[int, float]:
-        return {p.AXIS_LETTERS.index(self._letter[n]): v for n, v in offsets.items()}
-
-    def _statement_offsets(self, parameters: dict[str, tuple[float, ...]]) -> dict[str, float]:
-        """Axis name -> WCO of the statement's system, from ``$#``."""
-        count = max(p.AXIS_LETTERS.index(letter) for letter in self._letter.values()) + 1
-        wco = p.work_offset(parameters, p.STATEMENT_SYSTEM, count)
-        return {name: wco[p.AXIS_LETTERS.index(letter)] for name, letter in self._letter.items()}
-
     def _ensure_frame(self, link: GrblLink) -> None:
-        """Read the work coordinates once per connection, as soon as GRBL can answer ``$#``
-        (Idle or Alarm), and decide what the positions rest on (see the module's docstring)."""
+        """Read the work coordinates once per connection, as soon as GRBL can answer ``$#``."""
         with link.lock:
-            if self._frame_link is link or link.controller_state not in ("Idle", "Alarm"):
+            if self._frame.read_on(link) or link.controller_state not in ("Idle", "Alarm"):
                 return
         if not self._settings:
             self._load_settings()
-        system = p.active_coordinate_system(self.parser_state())
-        parameters = p.parse_parameters(link.command("$#"))
-        blocks = [r.line for r in link.command("$N") if isinstance(r, p.StartupBlock)]
-        offsets = self._statement_offsets(parameters)
-        previous = self._statement
-        with link.lock:
-            self._frame_link = link
-            link.parser_reset = False
-            if link.lost_position_reason is not None:
-                return
-            if system == p.STATEMENT_SYSTEM:
-                self._adopt_statement(link, previous, offsets, blocks)
-            elif previous is not None and previous.method == "set_position":
-                link.lose_position(
-                    f"the position statement is no longer in effect: the controller shows "
-                    f"{system}, so it was reset (or its work coordinates were changed) since"
-                )
-            elif self._settings.get(22, 1.0) == 0:
-                link.lose_position(NO_STATEMENT)
-            elif previous is None:
-                self._statement = PositionStatement(
-                    "home",
-                    None,
-                    None,
-                    {n: 0.0 for n in self._letter},
-                    "found on connecting: Idle with homing enabled ($22=1), so homed (or "
-                    "unlocked with $X) before this connection",
-                )
-                log.info("rig on %s: %s", self.port, self._statement.detail)
-
-    def _adopt_statement(
-        self,
-        link: GrblLink,
-        previous: PositionStatement | None,
-        offsets: dict[str, float],
-        blocks: list[str],
-    ) -> None:
-        selecting = [b for b in blocks if p.selects_coordinate_system(b)]
-        if selecting:
-            link.lose_position(
-                f"a startup block selects a work coordinate system ({selecting[0]!r}), so G55 "
-                "in effect does not prove that the controller kept its position; clear it "
-                "($N0= / $N1=) and state the position again"
-            )
-            return
-        if previous is not None and previous.method == "set_position":
-            moved = {
-                n: v for n, v in offsets.items() if abs(v - previous.offsets[n]) > OFFSET_TOLERANCE
-            }
-            if moved:
-                link.lose_position(
-                    f"the G55 offsets changed since the position statement ({_format(moved)}, "
-                    f"stated {_format(previous.offsets)})"
-                )
-                return
-            statement = previous
-        else:
-            statement = PositionStatement(
-                "set_position",
-                None,
-                None,
-                offsets,
-                f"found on connecting: G55 in effect with WCO {_format(offsets)} (a statement "
-                "made before this connection, the controller not reset since)",
-            )
-            log.info("rig on %s: %s", self.port, statement.detail)
-        self._statement = statement
-        link.expect_offsets(self._offset_indices(offsets), link.seq)
-
-    def _restore_frame(self, link: GrblLink) -> None:
-        """After the driver's own reset of a stopped rig, select G55 again (a reset selects
-        G54; the position and G55's offsets survived)."""
-        statement = self._statement
-        with link.lock:
-            needed = (
-                link.parser_reset
-                and statement is not None
-                and statement.method == "set_position"
-                and self._frame_link is link
-                and link.lost_position_reason is None
-                and link.controller_state == "Idle"
-            )
-        if not needed:
-            return
-        pending = link.execute(p.STATEMENT_SYSTEM)
-        with link.lock:
-            link.parser_reset = False
-            link.expect_offsets(self._offset_indices(statement.offsets), pending.ack_seq)
+        self._frame.read(link, homing_enabled=self._settings.get(22, 1.0) != 0)
 
     # --- internals: state and positions ------------------------------------------------------
 
@@ -807,33 +643,18 @@ class GrblRig:
             link.position_confirmed
             and link.lost_position_reason is None
             and link.machine_position is not None
-            and self._frame_link is link
+            and self._frame.read_on(link)
         )
 
     def _unknown_reason(self, link: GrblLink) -> str:
         if link.lost_position_reason or not link.position_confirmed:
             return link.lost_position_reason or link.unconfirmed_reason
-        if self._frame_link is not link:
+        if not self._frame.read_on(link):
             return "the work coordinates are read once the controller is idle"
         return link.unconfirmed_reason
 
-    def _machine_values(self, link: GrblLink) -> dict[str, float]:
-        mpos = link.machine_position or ()
-        position = {}
-        for name, letter in self._letter.items():
-            index = p.AXIS_LETTERS.index(letter)
-            if index >= len(mpos):
-                raise RigProtocolError(
-                    f"status report has {len(mpos)} axis values; axis {letter} ({name}) needs "
-                    f"{index + 1}: is the controller built with that axis?"
-                )
-            position[name] = mpos[index]
-        return position
-
     def _position_dict(self, link: GrblLink) -> dict[str, float]:
-        machine = self._machine_values(link)
-        offsets = self._offsets()
-        return {n: round(v - offsets[n], 3) if offsets[n] else v for n, v in machine.items()}
+        return self._frame.axis_values(machine_values(link, self._letter))
 
     def _known_position(self, link: GrblLink, prefix: str = "") -> dict[str, float]:
         if not self._known(link):
@@ -850,7 +671,7 @@ class GrblRig:
             reported = None
         known = self._known(link)
         alarm = f"ALARM:{link.alarm.code} ({link.alarm.meaning})" if link.alarm else None
-        statement = self._statement
+        statement = self._frame.statement
         return RigStatus(
             state=self._state_of(link),
             position=reported if known else None,

@@ -190,6 +190,12 @@ class GrblEmulator(PtyDevice):
             return f"G{54 + self.modal.coordinate_system}"
 
     @property
+    def booting(self) -> bool:
+        """Between a power-up or DTR reset and the banner (input is lost meanwhile)."""
+        with self.lock:
+            return self._booting_until is not None
+
+    @property
     def machine_state(self) -> str:
         """GRBL's state as a status report would show it, e.g. ``Idle``, ``Hold:0``."""
         with self.lock:

@@ -12,6 +12,7 @@ import time
 from collections.abc import Callable, Iterator
 
 import pytest
+import serial
 
 from omnipolar.rig import GrblRig, PelcoDHead
 from omnipolar.rig.emulators import GrblEmulator, PelcoDEmulator
@@ -75,9 +76,10 @@ def _make_rig(port: str, **options) -> GrblRig:
         "status_interval_s": POLL_S,
         "connect_timeout_s": 1.0,
         "homing_timeout_s": 5.0,
+        "axes": {"x": "rail_mm", "a": "turntable_deg"},
         **options,
     }
-    return GrblRig(port, axes={"x": "rail_mm", "a": "turntable_deg"}, **options)
+    return GrblRig(port, **options)
 
 
 @pytest.fixture
@@ -117,6 +119,72 @@ def idle_rig(grbl_emulator: GrblEmulator) -> Iterator[GrblRig]:
     rig.home()
     yield rig
     rig.close()
+
+
+class RawPort:
+    """A bare pyserial port with bounded reads of whole lines."""
+
+    def __init__(self, path: str) -> None:
+        self.serial = serial.Serial(path, 115200, timeout=0.02)
+        self.buffer = b""
+
+    def send(self, data: bytes) -> None:
+        self.serial.write(data)
+
+    def lines_until(self, last: str, timeout_s: float = 2.0) -> list[str]:
+        """Lines received up to and including one equal to (or starting with) ``last``."""
+        end = time.monotonic() + timeout_s
+        lines: list[str] = []
+        while time.monotonic() < end:
+            self.buffer += self.serial.read(256)
+            while b"\r\n" in self.buffer:
+                raw, self.buffer = self.buffer.split(b"\r\n", 1)
+                if raw:
+                    lines.append(raw.decode("ascii", errors="replace"))
+                    if lines[-1].startswith(last):
+                        return lines
+        pytest.fail(f"no line starting {last!r} within {timeout_s} s; got {lines}")
+
+    def ask(self, line: str, last: str = "ok") -> list[str]:
+        self.send(line.encode() + b"\n")
+        return self.lines_until(last)
+
+    def status(self) -> str:
+        self.send(b"?")
+        return self.lines_until("<")[-1]
+
+    def wait_for_state(self, state: str, timeout_s: float = 10.0) -> str:
+        """Poll ``?`` until a report starts ``<state``; return it (bounded, then fail)."""
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            report = self.status()
+            if report.startswith(f"<{state}"):
+                return report
+            time.sleep(0.01)
+        pytest.fail(f"no <{state}...> report within {timeout_s} s; last {report}")
+
+    def close(self) -> None:
+        self.serial.close()
+
+
+@pytest.fixture
+def make_raw() -> Iterator[Callable[[str], RawPort]]:
+    """``make_raw(path)``: a ``RawPort`` on ``path``, closed after the test."""
+    made: list[RawPort] = []
+
+    def make(path: str) -> RawPort:
+        made.append(RawPort(path))
+        return made[-1]
+
+    yield make
+    for port in made:
+        port.close()
+
+
+@pytest.fixture
+def raw(grbl_emulator, make_raw) -> RawPort:
+    """A ``RawPort`` on the ``grbl_emulator``."""
+    return make_raw(grbl_emulator.port)
 
 
 @pytest.fixture

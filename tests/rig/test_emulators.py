@@ -11,53 +11,10 @@ import serial
 from omnipolar.rig.emulators import GrblEmulator, PelcoDEmulator
 
 
-class RawPort:
-    """A bare pyserial port with bounded reads of whole lines."""
-
-    def __init__(self, path: str) -> None:
-        self.serial = serial.Serial(path, 115200, timeout=0.02)
-        self.buffer = b""
-
-    def send(self, data: bytes) -> None:
-        self.serial.write(data)
-
-    def lines_until(self, last: str, timeout_s: float = 2.0) -> list[str]:
-        """Lines received up to and including one equal to (or starting with) ``last``."""
-        end = time.monotonic() + timeout_s
-        lines: list[str] = []
-        while time.monotonic() < end:
-            self.buffer += self.serial.read(256)
-            while b"\r\n" in self.buffer:
-                raw, self.buffer = self.buffer.split(b"\r\n", 1)
-                if raw:
-                    lines.append(raw.decode("ascii", errors="replace"))
-                    if lines[-1].startswith(last):
-                        return lines
-        pytest.fail(f"no line starting {last!r} within {timeout_s} s; got {lines}")
-
-    def ask(self, line: str, last: str = "ok") -> list[str]:
-        self.send(line.encode() + b"\n")
-        return self.lines_until(last)
-
-    def status(self) -> str:
-        self.send(b"?")
-        return self.lines_until("<")[-1]
-
-    def close(self) -> None:
-        self.serial.close()
-
-
-@pytest.fixture
-def raw(grbl_emulator):
-    port = RawPort(grbl_emulator.port)
-    yield port
-    port.close()
-
-
-def test_banner_after_boot_on_open_and_input_lost_while_booting():
+def test_banner_after_boot_on_open_and_input_lost_while_booting(make_raw):
     emulator = GrblEmulator(reset_on_open=True, boot_s=0.2).start()
     try:
-        port = RawPort(emulator.port)
+        port = make_raw(emulator.port)
         port.send(b"?")  # the bootloader hears nothing
         lines = port.lines_until("[MSG:")
         assert lines == ["Grbl 1.1h ['$' for help]", "[MSG:'$H'|'$X' to unlock]"]
