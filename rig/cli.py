@@ -1,9 +1,11 @@
 """``omnipolar rig``: drive the rig from the command line, or run an emulated controller.
 
 ``register(subparsers)`` adds the ``rig`` command to the top-level CLI's subparsers and sets
-``run`` (alias ``func``) on the parsed namespace: ``args.run(args)`` returns the exit status.
-``main(argv)`` runs it standalone (``python -m omnipolar.rig.cli --port ... status``).
-Exit status: 0 done, 1 rig error (message on stderr), 2 usage error, 130 interrupted.
+``run`` (alias ``func``) on the parsed namespace: ``args.run(args)`` returns 0, or raises
+``ValueError`` (bad input) or ``OSError`` (every ``RigError``) for the caller to report:
+``omnipolar.app.cli.main`` prints ``omnipolar rig: error: ...`` and exits 2 (130 on Ctrl-C).
+``main(argv)`` runs it standalone (``python -m omnipolar.rig --port ... status``) and reports
+the same way, since ``omnipolar.rig`` imports nothing of the application.
 """
 
 from __future__ import annotations
@@ -17,7 +19,6 @@ import time
 from collections.abc import Sequence
 
 from .controller import axis_unit
-from .errors import RigError, RigPositionUnknown
 
 DEFAULT_GRBL_AXES = "x=rail_mm,a=turntable_deg"
 PELCO_AXES = ("pan_deg", "tilt_deg")
@@ -41,8 +42,9 @@ FAST_GRBL_SETTINGS = {
 DESCRIPTION = """\
 Control the capture rig: a rail (mm) and a turntable (degrees) on a GRBL 1.1 controller, or a
 Pelco-D pan/tilt head (degrees). Moves are refused while the position is unknown (after a
-power-up, an alarm or a reset: run 'home' first) and when a target lies outside the soft
-limits; nothing is sent then."""
+power-up, an alarm or a reset: run 'home' on a rig with homing switches, or bring the rig to
+its marks and run 'zero' on one without) and when a target lies outside the soft limits;
+nothing is sent then."""
 
 EPILOG = f"""\
 units: lengths in mm, angles in degrees; each move option names its unit (--rail-mm,
@@ -53,7 +55,9 @@ units: lengths in mm, angles in degrees; each move option names its unit (--rail
 examples:
   omnipolar rig emulate grbl                      # prints the port of an emulated GRBL
   omnipolar rig --port /dev/ttyUSB0 status
-  omnipolar rig --port /dev/ttyUSB0 home
+  omnipolar rig --port /dev/ttyUSB0 home          # a rig with homing switches
+  omnipolar rig --port /dev/ttyUSB0 zero          # a rig without: it is at 0 mm, 0 deg
+  omnipolar rig --port /dev/ttyUSB0 zero --turntable-deg 90
   omnipolar rig --port /dev/ttyUSB0 move --rail-mm 250 --turntable-deg 30
   omnipolar rig --port /dev/ttyUSB0 move --by --turntable-deg 15
   omnipolar rig --port /dev/ttyUSB0 stop
@@ -77,14 +81,22 @@ def register(subparsers: argparse._SubParsersAction, argv: Sequence[str] | None 
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``omnipolar rig`` standalone; returns the exit status."""
+    """Run ``omnipolar rig`` standalone; returns the exit status (0, 2 on an error, 130 on
+    Ctrl-C), reporting as ``omnipolar.app.cli.main`` does."""
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = argparse.ArgumentParser(
         prog="omnipolar rig", description=DESCRIPTION, epilog=EPILOG, formatter_class=_HELP_FORMAT
     )
     _configure(parser, argv)
     args = parser.parse_args(argv)
-    return args.run(args)
+    try:
+        return int(args.run(args) or 0)
+    except (ValueError, OSError) as error:
+        print(f"omnipolar rig: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("omnipolar rig: interrupted", file=sys.stderr)
+        return 130
 
 
 def _configure(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
@@ -134,13 +146,32 @@ def _configure(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
         help="bound of the homing cycle in seconds (default: 120)",
     )
 
+    zero = commands.add_parser(
+        "zero",
+        help="say where the rig is (a rig without homing switches): every axis, default 0",
+        description="State the rig's position: moves are then allowed, measured from it. "
+        "Bring the rig to its marks first; axes not named are at 0. GRBL keeps the statement "
+        "(work coordinates G55) until it is reset or powered off; a later connection finds it.",
+    )
+    names = _axis_names_in(argv)
+    for name in names:
+        unit = axis_unit(name)
+        zero.add_argument(
+            f"--{name.replace('_', '-')}",
+            dest=name,
+            type=float,
+            default=0.0,
+            metavar=unit.upper()[:3],
+            help=f"where the {name.rsplit('_', 1)[0]} is, in {unit} (default: 0)",
+        )
+
     move = commands.add_parser(
         "move",
         help="move to absolute targets (or by distances with --by)",
         description="Move the named axes; axes not named stay where they are. Waits until the "
         "rig is idle unless --no-wait. Ctrl-C stops the rig.",
     )
-    for name in _axis_names_in(argv):
+    for name in names:
         unit = axis_unit(name)
         move.add_argument(
             f"--{name.replace('_', '-')}",
@@ -236,24 +267,17 @@ def _parse_limits(text: str) -> dict[str, tuple[float, float]]:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Execute a parsed ``rig`` command; returns the exit status."""
+    """Execute a parsed ``rig`` command; returns 0, raises ``ValueError`` / ``OSError``."""
+    if args.rig_command == "emulate":
+        return _emulate(args)
+    if not args.port:
+        raise ValueError(f"give --port (or set ${PORT_VARIABLE})")
+    rig = _make_rig(args)
     try:
-        if args.rig_command == "emulate":
-            return _emulate(args)
-        if not args.port:
-            print(f"omnipolar rig: error: give --port (or set ${PORT_VARIABLE})", file=sys.stderr)
-            return 2
-        rig = _make_rig(args)
-        try:
-            rig.connect()
-            return _COMMANDS[args.rig_command](rig, args)
-        finally:
-            rig.close()
-    except (RigError, ValueError) as exc:
-        print(f"omnipolar rig: error: {exc}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        return 130
+        rig.connect()
+        return _COMMANDS[args.rig_command](rig, args)
+    finally:
+        rig.close()
 
 
 def _make_rig(args: argparse.Namespace):
@@ -290,6 +314,7 @@ def _format_position(position: dict[str, float] | None) -> str:
 def _status(rig, args: argparse.Namespace) -> int:
     status = rig.status()
     limits = rig.limits
+    statement = getattr(rig, "position_statement", None) if status.position else None
     if args.json:
         print(
             json.dumps(
@@ -302,6 +327,7 @@ def _status(rig, args: argparse.Namespace) -> int:
                     "alarm": status.alarm,
                     "pins": sorted(status.pins),
                     "detail": status.detail,
+                    "position_statement": statement.as_dict() if statement else None,
                 }
             )
         )
@@ -321,6 +347,8 @@ def _status(rig, args: argparse.Namespace) -> int:
             or "none known"
         )
     )
+    if statement is not None:
+        print(f"from:     {_format_statement(statement)}")
     if status.alarm:
         print(f"alarm:    {status.alarm}")
     if status.pins:
@@ -330,8 +358,25 @@ def _status(rig, args: argparse.Namespace) -> int:
     return 0
 
 
+def _format_statement(statement) -> str:
+    values = _format_position(statement.values) if statement.values else "values unknown"
+    made = statement.as_dict()["time_utc"] or "before this connection"
+    return f"{statement.method} ({values}; {made})"
+
+
 def _home(rig, args: argparse.Namespace) -> int:
     print(f"homed: {_format_position(rig.home())}")
+    return 0
+
+
+def _zero(rig, args: argparse.Namespace) -> int:
+    if args.driver == "pelco-d":
+        raise ValueError(
+            "a Pelco-D head knows its absolute position (it calibrates at power-up): nothing "
+            "to zero; 'home' makes it recalibrate"
+        )
+    values = {name: getattr(args, name) for name in rig.axis_names}
+    print(f"stated: {_format_position(rig.set_position(**values))}")
     return 0
 
 
@@ -343,8 +388,7 @@ def _move(rig, args: argparse.Namespace) -> int:
     }
     if not targets:
         options = " ".join(f"--{n.replace('_', '-')}" for n in rig.axis_names)
-        print(f"omnipolar rig: error: move needs at least one of {options}", file=sys.stderr)
-        return 2
+        raise ValueError(f"move needs at least one of {options}")
     extra = {} if args.driver == "pelco-d" else {"feed_per_min": args.feed_per_min}
     try:
         target = rig.move_by(**extra, **targets) if args.by else rig.move_to(**extra, **targets)
@@ -353,13 +397,10 @@ def _move(rig, args: argparse.Namespace) -> int:
             return 0
         print(f"at: {_format_position(rig.wait_idle(timeout_s=args.wait_timeout_s))}")
         return 0
-    except RigPositionUnknown as exc:
-        print(f"omnipolar rig: error: {exc} (run 'omnipolar rig home')", file=sys.stderr)
-        return 1
     except KeyboardInterrupt:
-        rig.stop()
+        rig.stop()  # the rig must not run on after Ctrl-C
         print("interrupted: rig stopped", file=sys.stderr)
-        return 130
+        raise
 
 
 def _stop(rig, args: argparse.Namespace) -> int:
@@ -367,7 +408,7 @@ def _stop(rig, args: argparse.Namespace) -> int:
     return 0
 
 
-_COMMANDS = {"status": _status, "home": _home, "move": _move, "stop": _stop}
+_COMMANDS = {"status": _status, "home": _home, "zero": _zero, "move": _move, "stop": _stop}
 
 
 def _emulate(args: argparse.Namespace) -> int:
@@ -401,6 +442,3 @@ def _emulate(args: argparse.Namespace) -> int:
 def _interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
-
-if __name__ == "__main__":
-    sys.exit(main())
