@@ -30,6 +30,7 @@ from .schemas import (
     PairCreated,
     PairIn,
     PairOut,
+    PositionIn,
     RigOut,
     SessionDetail,
     SessionIn,
@@ -108,6 +109,17 @@ def build_router(ctx) -> APIRouter:
     )
     def rig_home() -> dict:
         ctx.devices.lab.home()
+        return _rig_out(ctx.devices.lab.status())
+
+    @api.post(
+        "/rig/position",
+        response_model=RigOut,
+        tags=["rig"],
+        dependencies=write,
+        summary="Say where the rig is (a rig without homing switches, at its marks)",
+    )
+    def rig_position(body: PositionIn) -> dict:
+        ctx.devices.lab.set_position(**body.model_dump())
         return _rig_out(ctx.devices.lab.status())
 
     @api.post(

@@ -89,6 +89,11 @@ class MoveIn(Request):
         return self
 
 
+class PositionIn(Request):
+    rail_mm: float = Field(0.0, description="where the rail is, mm (default 0)")
+    turntable_deg: float = Field(0.0, description="where the turntable is, degrees (default 0)")
+
+
 # --- sessions and frames ---------------------------------------------------------------------
 
 

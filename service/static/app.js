@@ -96,15 +96,26 @@ async function capture(which) {
   omni.say(`captured ${which.toUpperCase()} (${frame.width}×${frame.height})`);
 }
 
-async function move() {
+function axisValues() {
   const body = {};
   const rail = parseFloat($("rail-mm").value);
   const turn = parseFloat($("turntable-deg").value);
   if (Number.isFinite(rail)) body.rail_mm = rail;
   if (Number.isFinite(turn)) body.turntable_deg = turn;
+  return body;
+}
+
+async function move() {
   omni.say("moving…");
-  const rig = await omni.api("POST", "/api/rig/move", body);
+  const rig = await omni.api("POST", "/api/rig/move", axisValues());
   omni.say(`rig ${rig.state}`);
+  await refreshDevices();
+}
+
+// A rig without homing switches: it is at the values in the fields (empty fields: 0).
+async function setPosition() {
+  const rig = await omni.api("POST", "/api/rig/position", axisValues());
+  omni.say(`rig ${rig.state}: position stated`);
   await refreshDevices();
 }
 
@@ -272,6 +283,7 @@ window.addEventListener("DOMContentLoaded", async () => {
   $("home").addEventListener("click", (e) => busy(e.currentTarget, async () => {
     await omni.api("POST", "/api/rig/home"); await refreshDevices();
   }));
+  $("zero").addEventListener("click", (e) => busy(e.currentTarget, setPosition));
   $("stop").addEventListener("click", () => omni.api("POST", "/api/rig/stop")
     .then(refreshDevices, (error) => omni.say(error.message, true)));
   $("capture-a").addEventListener("click", (e) => busy(e.currentTarget, () => capture("a")));

@@ -110,3 +110,21 @@ def test_capture_compute_and_click_draws_the_conic(server, browser, tmp_path):
     shutil.copyfile(shot, ARTIFACTS / "page.png")
     assert shot.stat().st_size > 50000
     page.close()
+
+
+def test_set_position_button_states_where_the_rig_is(server, browser):
+    page = browser.new_page()
+    page.goto(server.url + "/", wait_until="domcontentloaded")
+    page.wait_for_selector("body[data-ready=true]", timeout=20000)
+    page.fill("#rail-mm", "100")
+    page.fill("#turntable-deg", "10")
+    try:
+        page.click("#zero")
+        wait_js(
+            page,
+            "document.getElementById('rig-position').textContent"
+            " === 'rail_mm = 100.00, turntable_deg = 10.00'",
+        )
+    finally:
+        with server.client() as c:  # the shared lab back in machine coordinates
+            assert c.post("/api/rig/home").status_code == 200

@@ -127,6 +127,13 @@ class Lab:
         with self._motion_lock:
             return self._rig.home()
 
+    def set_position(self, **axes: float) -> dict[str, float]:
+        """Say where the rig is, every axis (e.g. rail_mm=0, turntable_deg=0): a rig without
+        homing switches, brought to its marks. Returns the position; see GrblRig.set_position
+        (the statement is in ``rig.position_statement``)."""
+        with self._motion_lock:
+            return self._rig.set_position(**axes)
+
     def move(self, **targets: float) -> dict[str, float]:
         """Move to absolute axis values (e.g. rail_mm=150, turntable_deg=15); blocks until idle
         and returns the position the rig reports."""
