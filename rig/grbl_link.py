@@ -456,6 +456,7 @@ class GrblLink:
             # Garbage: whatever it was, it might have been a report we needed.
             self.protocol_errors.append(str(exc))
             self.garbled_seq = self.seq
+            self.last_report_at = self.last_rx_at  # if it was the report owed, none is now
             self.mark_unconfirmed(f"unparseable line from the controller: {line!r}")
             return
         if isinstance(reply, (p.Ok, p.Error)):
@@ -540,6 +541,9 @@ class GrblLink:
         self.welcome = reply
         self.welcome_seq = self.seq
         self.parser_reset = True
+        # A reset drops a status request not yet answered (protocol.c leaves on EXEC_RESET
+        # before EXEC_STATUS_REPORT, then main.c clears the flags): no report is owed.
+        self.last_report_at = self.last_rx_at
         self.reset_required = False
         self.resync_needed = False  # a reset empties GRBL's buffers: nothing is in flight
         if self.expecting_reset:

@@ -121,6 +121,14 @@ class PelcoDHead:
         with self._lock:
             return None not in self._position.values()
 
+    @property
+    def transport(self) -> SerialTransport:
+        """The open port (for diagnosis: ``in_waiting``); ``RigDisconnected`` if none."""
+        transport = self._transport
+        if transport is None:
+            raise RigDisconnected(f"head on {self.port!r} is not connected; call connect()")
+        return transport
+
     # --- connection --------------------------------------------------------------------------
 
     def connect(self) -> RigState:

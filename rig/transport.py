@@ -83,6 +83,14 @@ class SerialTransport:
         except _PORT_ERRORS as exc:
             raise RigDisconnected(f"serial port {self.url!r} lost while reading: {exc}") from exc
 
+    @property
+    def in_waiting(self) -> int:
+        """How many received bytes wait to be read."""
+        try:
+            return self._port().in_waiting
+        except _PORT_ERRORS as exc:
+            raise RigDisconnected(f"serial port {self.url!r} lost while reading: {exc}") from exc
+
     def discard_input(self) -> bytes:
         """Drop and return the bytes already received and not yet read."""
         port = self._port()

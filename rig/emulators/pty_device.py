@@ -4,16 +4,18 @@ The host opens the slave path (``port``) with pyserial like any serial port. One
 the device: it notices the host opening and closing the port (POLLHUP on the master), reads
 what the host sends, advances the simulation every tick and writes the device's replies.
 
-Faults common to every device: ``stall`` (the device's main loop hangs: nothing is read or
-written, motion goes on), ``disappear`` (the pty is closed, now or after some more bytes, so
-the host sees its port vanish mid-read) and ``reappear`` (a new pty, with ``link_path``
-pointing at it, like a ``/dev/serial/by-id`` link after re-plugging).
+Faults common to every device: ``stall`` (the device's main loop hangs, for a time or until
+``end_stall``: nothing is read or written, motion goes on), ``disappear`` (the pty is closed,
+now or after some more bytes, so the host sees its port vanish mid-read) and ``reappear`` (a
+new pty, with ``link_path`` pointing at it, like a ``/dev/serial/by-id`` link after
+re-plugging).
 """
 
 from __future__ import annotations
 
 import contextlib
 import errno
+import math
 import os
 import select
 import sys
@@ -97,10 +99,16 @@ class PtyDevice:
 
     # --- faults common to every device -------------------------------------------------------
 
-    def stall(self, duration_s: float) -> None:
-        """Hang the device's main loop for ``duration_s``: no reads, no replies; motion runs on."""
+    def stall(self, duration_s: float = math.inf) -> None:
+        """Hang the device's main loop for ``duration_s`` (default: until ``end_stall()``): no
+        reads, no replies; motion runs on."""
         with self.lock:
             self._stall_until = time.monotonic() + duration_s
+
+    def end_stall(self) -> None:
+        """The stalled main loop runs again (what arrived meanwhile is read now)."""
+        with self.lock:
+            self._stall_until = 0.0
 
     def disappear(self, after_bytes: int | None = None) -> None:
         """Close the pty now, or after sending ``after_bytes`` more bytes (vanishing mid-reply)."""

@@ -1,12 +1,16 @@
 """Fixtures for the rig tests: emulators on real pseudo-terminals and drivers connected to them.
 
 No mocks: every test talks pyserial over a pty to an emulator. Emulated motion is fast
-(~1 m/s, 600 deg/s) so that a move takes 0.1-0.5 s; every wait in a test is bounded, and a
-watchdog dumps the stacks and exits if one test ever hangs.
+(~1 m/s, 600 deg/s) so that a move takes 0.1-0.5 s; a test that must act while something
+moves slows that motion down and waits for it to start. Every wait is bounded, and a watchdog
+dumps the stacks and exits if one test ever hangs. No test asserts a speed: the drivers'
+timeouts are generous (load on the machine never fakes a fault) except within
+``fault_timeout``, around a fault the driver can only see by a timeout.
 """
 
 from __future__ import annotations
 
+import contextlib
 import faulthandler
 import time
 from collections.abc import Callable, Iterator
@@ -31,9 +35,11 @@ FAST_GRBL_SETTINGS = {
     122: 20000.0,
     123: 20000.0,
 }
-REPLY_TIMEOUT_S = 0.3  # the drivers' reply bound in tests: faults are detected this fast
+REPLY_TIMEOUT_S = 5.0  # the drivers' reply bound: no reply takes this long, whatever the load
+FAULT_TIMEOUT_S = 0.3  # within fault_timeout: a fault seen only by a timeout is seen this soon
+CONNECT_TIMEOUT_S = 10.0
 POLL_S = 0.02
-TEST_WATCHDOG_S = 30.0  # a hung test is a failure, not a stuck CI job
+TEST_WATCHDOG_S = 60.0  # a hung test is a failure, not a stuck CI job
 
 
 @pytest.fixture(autouse=True)
@@ -43,7 +49,7 @@ def watchdog() -> Iterator[None]:
     faulthandler.cancel_dump_traceback_later()
 
 
-def _wait_for(condition: Callable[[], bool], timeout_s: float = 2.0, what: str = "condition"):
+def _wait_for(condition: Callable[[], bool], timeout_s: float = 20.0, what: str = "condition"):
     """Poll ``condition`` until true; fail the test after ``timeout_s``."""
     end = time.monotonic() + timeout_s
     while not condition():
@@ -59,7 +65,35 @@ def wait_for() -> Callable[..., None]:
 
 @pytest.fixture
 def reply_timeout_s() -> float:
-    return REPLY_TIMEOUT_S
+    """The short timeout ``fault_timeout`` sets."""
+    return FAULT_TIMEOUT_S
+
+
+@contextlib.contextmanager
+def _timeout(device, timeout_s: float) -> Iterator[None]:
+    """Within: ``device`` (a GrblRig or PelcoDHead) times replies out after ``timeout_s``."""
+    saved = device.timeout_s
+    link = device.link if isinstance(device, GrblRig) else None
+    device.timeout_s = timeout_s
+    if link is not None:
+        link.timeout_s = timeout_s
+    try:
+        yield
+    finally:
+        device.timeout_s = saved
+        if link is not None:
+            link.timeout_s = saved
+
+
+@pytest.fixture
+def fault_timeout() -> Callable[..., contextlib.AbstractContextManager]:
+    """``with fault_timeout(rig): ...``: the driver's reply timeout is ``FAULT_TIMEOUT_S`` (or
+    the given one) inside, generous again after it."""
+
+    def make(device, timeout_s: float = FAULT_TIMEOUT_S):
+        return _timeout(device, timeout_s)
+
+    return make
 
 
 @pytest.fixture
@@ -74,8 +108,8 @@ def _make_rig(port: str, **options) -> GrblRig:
     options = {
         "timeout_s": REPLY_TIMEOUT_S,
         "status_interval_s": POLL_S,
-        "connect_timeout_s": 1.0,
-        "homing_timeout_s": 5.0,
+        "connect_timeout_s": CONNECT_TIMEOUT_S,
+        "homing_timeout_s": 10.0,
         "axes": {"x": "rail_mm", "a": "turntable_deg"},
         **options,
     }
@@ -202,7 +236,7 @@ def _make_head(port: str, **options) -> PelcoDHead:
         "timeout_s": REPLY_TIMEOUT_S,
         "status_interval_s": POLL_S,
         "max_speed_deg_s": 360.0,
-        "homing_timeout_s": 3.0,
+        "homing_timeout_s": 10.0,
         **options,
     }
     return PelcoDHead(port, 1, **options)

@@ -20,6 +20,7 @@ from omnipolar.rig.cli import main, register
 
 LIMITS = "rail_mm=-50:400,turntable_deg=-360:360"  # a rig without homing has none in GRBL
 CHILD_TIMEOUT_S = 30.0  # bound of every wait on a child process (its start-up included)
+TIMEOUT_S = "5"  # the rig's reply timeout: generous, so that load never fakes a fault
 
 
 def _help(capsys, argv: list[str]) -> str:
@@ -62,7 +63,7 @@ def test_register_adds_rig_to_a_top_level_parser():
 
 
 def test_commands_against_an_emulator(capsys, grbl_emulator):
-    port = ["--port", grbl_emulator.port, "--timeout-s", "0.5"]
+    port = ["--port", grbl_emulator.port, "--timeout-s", TIMEOUT_S]
     assert main(port + ["move", "--rail-mm", "10"]) == 2  # position unknown: refused
     err = capsys.readouterr().err
     assert err.startswith("omnipolar rig: error: move refused: the controller is in alarm")
@@ -87,14 +88,14 @@ def test_commands_against_an_emulator(capsys, grbl_emulator):
 
 
 def test_pelco_commands_against_an_emulator(capsys, pelco_emulator):
-    port = ["--driver", "pelco-d", "--port", pelco_emulator.port, "--timeout-s", "0.5"]
+    port = ["--driver", "pelco-d", "--port", pelco_emulator.port, "--timeout-s", TIMEOUT_S]
     assert main(port + ["move", "--pan-deg", "40", "--tilt-deg", "-5"]) == 0
     assert "pan_deg=40.000 degrees, tilt_deg=-5.000 degrees" in capsys.readouterr().out
 
 
 def test_zero_states_the_position_of_a_rig_without_homing(capsys, make_grbl_emulator):
     emulator = make_grbl_emulator(settings={20: 0, 21: 0, 22: 0})  # no switches at all
-    port = ["--port", emulator.port, "--timeout-s", "0.5", "--limits", LIMITS]
+    port = ["--port", emulator.port, "--timeout-s", TIMEOUT_S, "--limits", LIMITS]
     assert main(port + ["home"]) == 2
     assert "set_position() (omnipolar rig zero)" in capsys.readouterr().err
     assert main(port + ["zero", "--turntable-deg", "90"]) == 0  # rail at 0 by default
@@ -125,7 +126,7 @@ def test_usage_and_rig_errors_are_reported_with_status_2(capsys, monkeypatch, pe
 def test_run_raises_for_the_top_level_cli_to_report(grbl_emulator):
     """``omnipolar.app.cli.main`` reports what ``run`` raises; ``run`` prints no error itself."""
     parser = argparse.ArgumentParser(prog="omnipolar")
-    argv = ["rig", "--port", grbl_emulator.port, "--timeout-s", "0.5", "move", "--rail-mm", "1"]
+    argv = ["rig", "--port", grbl_emulator.port, "--timeout-s", TIMEOUT_S, "move", "--rail-mm", "1"]
     register(parser.add_subparsers(dest="command"), argv=argv)
     args = parser.parse_args(argv)
     with pytest.raises(RigAlarm, match="omnipolar rig zero"):  # found in alarm: homing enabled
@@ -138,7 +139,7 @@ def test_run_raises_for_the_top_level_cli_to_report(grbl_emulator):
 def test_ctrl_c_during_a_move_stops_the_rig(make_grbl_emulator):
     """The move's interrupt handler stops the rig, then the interrupt exits with 130."""
     emulator = make_grbl_emulator(settings={110: 3000.0})  # the rail at 50 mm/s
-    port = ["--port", emulator.port, "--timeout-s", "2"]
+    port = ["--port", emulator.port, "--timeout-s", TIMEOUT_S]
     assert main(port + ["home"]) == 0
     process = subprocess.Popen(
         [sys.executable, "-m", "omnipolar.rig", *port, "move", "--rail-mm", "400"],
@@ -173,14 +174,14 @@ def test_emulate_prints_its_port_and_stops_on_ctrl_c(capsys):
         env=dict(os.environ),
     )
     try:
-        ready, _, _ = select.select([process.stdout], [], [], 10.0)
-        assert ready, "the emulator printed no port within 10 s"
+        ready, _, _ = select.select([process.stdout], [], [], CHILD_TIMEOUT_S)
+        assert ready, f"the emulator printed no port within {CHILD_TIMEOUT_S} s"
         port = process.stdout.readline().strip()
         assert os.path.exists(port)
-        assert main(["--port", port, "home"]) == 0
+        assert main(["--port", port, "--timeout-s", TIMEOUT_S, "home"]) == 0
         assert "rail_mm=0.000 mm" in capsys.readouterr().out
         process.send_signal(signal.SIGINT)
-        assert process.wait(timeout=5) == 0
+        assert process.wait(timeout=CHILD_TIMEOUT_S) == 0
         assert not os.path.exists(port)
     finally:
         if process.poll() is None:

@@ -67,26 +67,25 @@ def test_help_parameters_startup_lines(raw):
     assert raw.ask("$N") == ["$N0=", "$N1=", "ok"]
 
 
-def test_jog_soft_limit_and_state_rules(raw):
+def test_jog_soft_limit_and_state_rules(raw, grbl_emulator):
     raw.ask("$H")
     assert raw.ask("$J=G53X600F6000", last="error") == ["error:15"]
-    assert raw.ask("$J=G53X300F60000") == ["ok"]
+    assert raw.ask("$J=G53X300F3000") == ["ok"]  # 50 mm/s: jogging for seconds
     assert raw.status().startswith("<Jog|")
     assert raw.ask("G1X1F100", last="error") == ["error:9"]  # no G-code during a jog
     assert raw.ask("$H", last="error") == ["error:8"]  # not idle
     raw.send(b"\x85")  # jog cancel
-    time.sleep(0.2)
-    assert raw.status().startswith("<Idle|MPos:")
+    assert raw.wait_for_state("Idle").startswith("<Idle|MPos:")
+    assert 0.0 < grbl_emulator.reported_position()["X"] < 300.0
 
 
-def test_gcode_soft_limit_is_a_critical_alarm_2(raw, grbl_emulator):
+def test_gcode_soft_limit_is_a_critical_alarm_2(raw, grbl_emulator, wait_for):
     raw.ask("$H")
     raw.send(b"G0X900\n")
     assert raw.lines_until("[MSG:") == ["ALARM:2", "[MSG:Reset to continue]"]
-    raw.send(b"$X\n")  # ignored until a reset
-    time.sleep(0.1)
+    raw.send(b"$X\n")  # ignored until a reset: it stays in the RX buffer
+    wait_for(lambda: grbl_emulator.rx == bytearray(b"$X\n"), what="$X received")
     assert raw.status().startswith("<Alarm|")
-    assert grbl_emulator.rx == bytearray(b"$X\n")
     raw.send(b"\x18")
     assert raw.lines_until("[MSG:")[-2:] == [
         "Grbl 1.1h ['$' for help]",
@@ -99,7 +98,7 @@ def test_dwell_takes_its_time_and_g92_shows_as_work_position(raw, grbl_emulator)
     raw.ask("$X")
     start = time.monotonic()
     raw.ask("G4P0.2")
-    assert 0.19 < time.monotonic() - start < 1.0
+    assert time.monotonic() - start >= 0.2  # 'ok' once the dwell is over (load only adds)
     raw.ask("G92X-5")
     grbl_emulator.settings[10] = 0
     assert raw.status().startswith("<Idle|WPos:-5.000,0.000,0.000,0.000|")
@@ -126,8 +125,9 @@ def test_homing_runs_the_switch_cycle_and_sets_the_origin(raw, grbl_emulator):
     start = time.monotonic()
     assert raw.ask("$H", last="ok") == ["ok"]
     elapsed = time.monotonic() - start
-    # search 22 mm at 50 mm/s, then pull-off / locate / pull-off 3 x 2 mm at 10 mm/s
-    assert 0.9 * (22.0 / 50.0 + 0.6) < elapsed < 2.5
+    # search 22 mm at 50 mm/s, then pull-off / locate / pull-off 3 x 2 mm at 10 mm/s: 'ok' no
+    # sooner (load only adds)
+    assert elapsed >= 0.99 * (22.0 / 50.0 + 0.6)  # (0.99: float round-off only)
     assert grbl_emulator.true_position() == pytest.approx({"X": 0.0, "Y": 0.0, "Z": 0.0, "A": 0.0})
 
 

@@ -16,6 +16,8 @@ from omnipolar.rig import GrblRig, RigAlarm, RigPositionUnknown, RigProtocolErro
 NO_HOMING = {20: 0, 21: 0, 22: 0}  # no switches: no homing, no hard or soft limits in GRBL
 LIMITS = {"rail_mm": (-100.0, 400.0), "turntable_deg": (-360.0, 360.0)}
 POSITION_TOLERANCE = 1e-3  # GRBL prints 3 decimals; MPos - WCO may differ by one in the last
+SLOW_FEED_PER_MIN = 1500.0  # 25 mm/s: a move of hundreds of mm lasts seconds, so the test acts
+#                             while it runs, whatever the load
 
 
 @pytest.fixture
@@ -72,11 +74,11 @@ def test_set_position_makes_moves_and_positions_consistent_with_the_statement(
     assert rig.status().extra["position_statement"]["values"] == statement.values
 
     assert rig.move_to(rail_mm=150.0, turntable_deg=-20.0)["rail_mm"] == 150.0
-    assert rig.wait_idle(timeout_s=10) == {"rail_mm": 150.0, "turntable_deg": -20.0}
+    assert rig.wait_idle(timeout_s=30) == {"rail_mm": 150.0, "turntable_deg": -20.0}
     truth = turntable.true_position()  # the carriage moved by what the statement implies
     assert truth["X"] == pytest.approx(37.0 + 50.0) and truth["A"] == pytest.approx(12.0 - 50.0)
     assert rig.move_by(rail_mm=-25.0)["rail_mm"] == 125.0
-    assert rig.wait_idle(timeout_s=10)["rail_mm"] == 125.0
+    assert rig.wait_idle(timeout_s=30)["rail_mm"] == 125.0
     assert rig.limits == LIMITS  # the rig's own coordinates: nothing from the controller
 
 
@@ -86,7 +88,7 @@ def test_statement_needs_every_axis_and_a_rig_at_rest(rig, turntable):
     with pytest.raises(ValueError, match="unknown axis"):
         rig.set_position(rail_mm=0.0, turntable_deg=0.0, tilt_deg=0.0)
     rig.set_position(rail_mm=0.0, turntable_deg=0.0)
-    rig.move_to(rail_mm=390.0, feed_per_min=6000.0)  # 100 mm/s: moving for seconds
+    rig.move_to(rail_mm=390.0, feed_per_min=SLOW_FEED_PER_MIN)
     with pytest.raises(Exception, match="refused: the controller is Jog"):
         rig.set_position(rail_mm=0.0, turntable_deg=0.0)
     rig.stop()
@@ -102,7 +104,7 @@ def test_soft_limits_are_checked_in_the_stated_coordinates(rig, turntable):
 
 def test_reset_during_motion_locks_moves_until_the_next_statement(rig, turntable):
     rig.set_position(rail_mm=0.0, turntable_deg=0.0)
-    rig.move_to(rail_mm=390.0, feed_per_min=6000.0)
+    rig.move_to(rail_mm=390.0, feed_per_min=SLOW_FEED_PER_MIN)
     assert rig.reset() is RigState.ALARM  # ALARM:3: steps may be lost
     assert turntable.alarms_raised == [3]
     with pytest.raises(RigAlarm, match="ALARM:3") as info:
@@ -113,7 +115,7 @@ def test_reset_during_motion_locks_moves_until_the_next_statement(rig, turntable
     stated = rig.set_position(rail_mm=5.0, turntable_deg=0.0)  # unlocks ($X), then states
     assert stated == {"rail_mm": 5.0, "turntable_deg": 0.0}
     rig.move_to(rail_mm=15.0)
-    assert rig.wait_idle(timeout_s=10)["rail_mm"] == pytest.approx(15.0, abs=POSITION_TOLERANCE)
+    assert rig.wait_idle(timeout_s=30)["rail_mm"] == pytest.approx(15.0, abs=POSITION_TOLERANCE)
 
 
 def test_hard_limit_locks_moves_until_the_next_statement(make_grbl_emulator, make_rig):
@@ -121,17 +123,17 @@ def test_hard_limit_locks_moves_until_the_next_statement(make_grbl_emulator, mak
     rig = make_rig(emulator.port, limits=LIMITS)
     rig.connect()
     rig.set_position(rail_mm=0.0, turntable_deg=0.0)
-    rig.move_to(rail_mm=390.0, feed_per_min=6000.0)
+    rig.move_to(rail_mm=390.0, feed_per_min=SLOW_FEED_PER_MIN)
     emulator.press_limit_switch("X")
     with pytest.raises(RigAlarm, match="ALARM:1"):
-        rig.wait_idle(timeout_s=10)
+        rig.wait_idle(timeout_s=30)
     with pytest.raises(RigAlarm, match="ALARM:1"):
         rig.move_to(rail_mm=0.0)
     emulator.press_limit_switch("X", pressed=False)
     rig.set_position(rail_mm=0.0, turntable_deg=0.0)  # reset (critical), $X, statement
     assert rig.state is RigState.IDLE
     rig.move_to(rail_mm=10.0)
-    assert rig.wait_idle(timeout_s=10)["rail_mm"] == pytest.approx(10.0, abs=POSITION_TOLERANCE)
+    assert rig.wait_idle(timeout_s=30)["rail_mm"] == pytest.approx(10.0, abs=POSITION_TOLERANCE)
 
 
 def test_a_controller_that_resets_by_itself_locks_moves(rig, turntable, wait_for):
@@ -144,14 +146,15 @@ def test_a_controller_that_resets_by_itself_locks_moves(rig, turntable, wait_for
     assert turntable.coordinate_system == "G54"  # and the reset took G55 with it
 
 
-def test_the_drivers_own_reset_of_a_stopped_rig_keeps_the_statement(rig, turntable):
+def test_the_drivers_own_reset_of_a_stopped_rig_keeps_the_statement(rig, turntable, wait_for):
     rig.set_position(rail_mm=20.0, turntable_deg=5.0)
     assert rig.reset() is RigState.IDLE  # 0x18 from Idle keeps MPos; the driver reselects G55
     assert turntable.alarms_raised == []
     assert turntable.coordinate_system == "G55"
     assert rig.position() == {"rail_mm": 20.0, "turntable_deg": 5.0}
     path = [{"rail_mm": 20.0 + 10.0 * i} for i in range(1, 20)]
-    rig.move_through(path, feed_per_min=6000.0)
+    rig.move_through(path, feed_per_min=SLOW_FEED_PER_MIN)
+    wait_for(lambda: turntable.reported_position()["X"] > 1.0, what="the path under way")
     assert rig.stop() is RigState.IDLE  # hold, Hold:0, then a reset: still stated
     position = rig.position()
     assert 20.0 < position["rail_mm"] < 210.0
@@ -175,7 +178,7 @@ def test_a_later_connection_finds_the_statement_in_effect(
     caplog.set_level(logging.INFO, logger="omnipolar.rig")
     rig.set_position(rail_mm=100.0, turntable_deg=10.0)
     rig.move_to(rail_mm=120.0)
-    rig.wait_idle(timeout_s=10)
+    rig.wait_idle(timeout_s=30)
     rig.close()
     later = make_rig(turntable.port, limits=LIMITS)  # another process: the CLI, the service
     assert later.connect() is RigState.IDLE  # no reset on open: G55 still selected
@@ -198,7 +201,7 @@ def test_reconnecting_rechecks_the_statement_against_the_controller(rig, turntab
     assert rig.reconnect() is RigState.IDLE  # same offsets, G55 in effect: still stated
     rig.close()
     other = make_raw(turntable.port)  # another sender rewrites G55 meanwhile ...
-    assert other.ask("G10L2P2X7") == ["ok"]
+    assert other.ask("G10L2P2X7")[-1] == "ok"  # (after a report the rig had asked for)
     other.close()
     assert rig.connect() is RigState.UNKNOWN  # ... and the next connection sees it
     with pytest.raises(RigPositionUnknown, match="G55 offsets changed since the position"):
@@ -218,7 +221,7 @@ def test_a_startup_block_selecting_g55_voids_the_proof(rig, turntable, make_rig)
 def test_a_controller_that_resets_when_its_port_opens(make_grbl_emulator, make_rig):
     """An Arduino's DTR reset: the banner comes ~0.3 s after the open, input before it is lost."""
     emulator = make_grbl_emulator(settings=NO_HOMING, reset_on_open=True, boot_s=0.3)
-    rig = make_rig(emulator.port, limits=LIMITS, connect_timeout_s=5.0)
+    rig = make_rig(emulator.port, limits=LIMITS)
     assert rig.connect() is RigState.UNKNOWN
     assert rig.version == "1.1h"  # the banner was seen
     with pytest.raises(RigPositionUnknown, match="reset when the port opened") as info:
@@ -226,7 +229,7 @@ def test_a_controller_that_resets_when_its_port_opens(make_grbl_emulator, make_r
     _refusal_names_both_remedies(info)
     rig.set_position(rail_mm=0.0, turntable_deg=0.0)
     rig.move_to(rail_mm=60.0)
-    assert rig.wait_idle(timeout_s=10)["rail_mm"] == 60.0
+    assert rig.wait_idle(timeout_s=30)["rail_mm"] == 60.0
     assert rig.reconnect() is RigState.UNKNOWN  # the open reset it again: MPos 0, G54
     with pytest.raises(RigPositionUnknown, match="reset when the port opened"):
         rig.move_to(rail_mm=10.0)
@@ -241,7 +244,7 @@ def test_home_after_a_statement_returns_to_machine_coordinates(make_grbl_emulato
     rig.set_position(rail_mm=200.0, turntable_deg=0.0)  # an override on a rig with switches
     assert rig.limits["rail_mm"] == (200.0, 700.0)  # the machine travel, shifted
     rig.move_to(rail_mm=250.0)
-    rig.wait_idle(timeout_s=10)
+    rig.wait_idle(timeout_s=30)
     assert rig.home() == {"rail_mm": 0.0, "turntable_deg": 0.0}
     assert emulator.coordinate_system == "G54"
     assert rig.position_statement.method == "home"
@@ -257,7 +260,7 @@ def test_a_three_axis_build_like_gnea_grbl(make_grbl_emulator, make_rig):
     rig.set_position(rail_mm=0.0, turntable_deg=90.0)
     assert emulator.received_lines[-3] == "G10L20P2X0.000Y90.000G55"
     rig.move_to(turntable_deg=45.0)
-    assert rig.wait_idle(timeout_s=10) == {"rail_mm": 0.0, "turntable_deg": 45.0}
+    assert rig.wait_idle(timeout_s=30) == {"rail_mm": 0.0, "turntable_deg": 45.0}
 
 
 def test_position_statement_while_another_thread_polls_status(rig):

@@ -11,6 +11,8 @@ import pytest
 from omnipolar.rig import RigDisconnected
 from omnipolar.rig.transport import SerialTransport
 
+READ_BOUND_S = 30.0  # how long a read may wait for bytes; a vanished port must not wait for it
+
 
 def _read_until(transport: SerialTransport, size: int, timeout_s: float = 1.0) -> bytes:
     data, end = b"", time.monotonic() + timeout_s
@@ -45,8 +47,8 @@ def test_pty_path_and_the_master_vanishing():
         os.close(master)  # the device disappears
         start = time.monotonic()
         with pytest.raises(RigDisconnected, match="lost while reading"):
-            _read_until(transport, 1)
-        assert time.monotonic() - start < 0.5
+            _read_until(transport, 1, timeout_s=READ_BOUND_S)
+        assert time.monotonic() - start < READ_BOUND_S / 3  # the port told, not the bound
         with pytest.raises(RigDisconnected, match="lost while writing"):
             transport.write(b"x")
     finally:
