@@ -28,7 +28,8 @@ commands GRBL 1.1h documents:
   effect" is thus the firmware's own proof that the controller has not re-initialised since
   the statement, readable by any later connection (another process, the CLI); a statement in
   G54 would survive the power cycle that made it wrong. The driver reselects G55 after its own
-  resets of a stopped machine (0x18 from Idle or a completed hold keeps MPos, protocol.c).
+  resets of a stopped machine (0x18 from Idle or a completed hold keeps MPos: mc_reset flags
+  ALARM:3 only in motion, motion_control.c). The rig owns G55: nothing else may use it.
 - On connecting, G55 active (and no startup block $N selecting a system, which would re-select
   it at boot) means a statement is in effect: its offsets are read from ``$#`` and, for a
   statement this object made, compared with what it recorded. G54 active means none is: with
@@ -88,7 +89,9 @@ class GrblRig:
 
     ``port``: anything ``serial.serial_for_url`` opens (``/dev/ttyUSB0``, a pty path,
     ``loop://``). ``axes``: GRBL axis letter -> axis name with its unit suffix, e.g.
-    ``{"x": "rail_mm", "a": "turntable_deg"}`` (GRBL moves a rotary axis in degrees).
+    ``{"x": "rail_mm", "a": "turntable_deg"}`` (GRBL moves a rotary axis in degrees; stock
+    GRBL 1.1h drives X, Y and Z only, so there the turntable is e.g. ``"y"``: an ``A`` axis
+    needs a 4-axis build).
     ``timeout_s``: how long any reply may take. ``limits``: name -> (low, high) soft limits in
     the axis' unit, intersected with the controller's own ($20 soft limits, $13x travel).
     ``feed_per_min``: default feed of moves (axis units per minute along the move); ``None``

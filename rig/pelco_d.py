@@ -4,7 +4,9 @@ Pelco-D is strictly request / reply, so this driver is synchronous: one transact
 under a lock, each bounded by ``timeout_s``. Every reply's checksum and address are verified
 (the 4-byte general response and the 7-byte position replies). The head knows its absolute
 position (it calibrates at power-up), so a position query confirms the position after any
-fault; ``home()`` makes it recalibrate (remote reset 0x0F).
+fault; ``home()`` makes it recalibrate (remote reset 0x0F). For the same reason it takes no
+position statement (``GrblRig.set_position``): there is no position to state, only the
+head's own, which a query reads.
 
 Angles: pan in [0, 360) degrees, positive = right; tilt 0 = level, positive = up.
 """

@@ -72,6 +72,8 @@ class PtyDevice:
 
     @property
     def host_connected(self) -> bool:
+        """Whether a host has the port open, as the device thread last saw it: a close and an
+        open between two of its polls go unseen (a pty has no DTR line to tell)."""
         return self._host_present
 
     def start(self) -> PtyDevice:

@@ -23,6 +23,12 @@ CHILD_TIMEOUT_S = 30.0  # bound of every wait on a child process (its start-up i
 TIMEOUT_S = "5"  # the rig's reply timeout: generous, so that load never fakes a fault
 
 
+def _default_sigint() -> None:
+    """In the child: Ctrl-C as a terminal delivers it, even when the tests run in a background
+    job (whose children inherit SIGINT ignored, and Python then never raises it)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _help(capsys, argv: list[str]) -> str:
     with pytest.raises(SystemExit) as info:
         main(argv)
@@ -146,6 +152,7 @@ def test_ctrl_c_during_a_move_stops_the_rig(make_grbl_emulator):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_default_sigint,
     )
     try:
         end = time.monotonic() + CHILD_TIMEOUT_S
@@ -172,6 +179,7 @@ def test_emulate_prints_its_port_and_stops_on_ctrl_c(capsys):
         stderr=subprocess.PIPE,
         text=True,
         env=dict(os.environ),
+        preexec_fn=_default_sigint,
     )
     try:
         ready, _, _ = select.select([process.stdout], [], [], CHILD_TIMEOUT_S)

@@ -236,7 +236,9 @@ def test_reconnect_resynchronises_and_keeps_a_counted_position(
     assert rig.position() == {"rail_mm": 100.0, "turntable_deg": 0.0}
 
 
-def test_reconnect_to_a_controller_reset_by_the_open_requires_homing(make_grbl_emulator, make_rig):
+def test_reconnect_to_a_controller_reset_by_the_open_requires_homing(
+    make_grbl_emulator, make_rig, wait_for
+):
     emulator = make_grbl_emulator(reset_on_open=True)
     rig = make_rig(emulator.port)
     rig.connect()  # the open resets the board: banner, alarm lock
@@ -245,7 +247,10 @@ def test_reconnect_to_a_controller_reset_by_the_open_requires_homing(make_grbl_e
     rig.home()
     rig.move_to(rail_mm=60.0)
     rig.wait_idle(timeout_s=30)
-    assert rig.reconnect() is RigState.ALARM  # DTR reset again: position lost
+    rig.close()
+    # The emulator sees an open only after it saw the close (a pty has no DTR line to pulse).
+    wait_for(lambda: not emulator.host_connected, what="the port closed")
+    assert rig.connect() is RigState.ALARM  # DTR reset again: position lost
     with pytest.raises(RigAlarm):
         rig.move_to(rail_mm=10.0)
     rig.home()

@@ -218,7 +218,7 @@ def test_a_startup_block_selecting_g55_voids_the_proof(rig, turntable, make_rig)
         later.position()
 
 
-def test_a_controller_that_resets_when_its_port_opens(make_grbl_emulator, make_rig):
+def test_a_controller_that_resets_when_its_port_opens(make_grbl_emulator, make_rig, wait_for):
     """An Arduino's DTR reset: the banner comes ~0.3 s after the open, input before it is lost."""
     emulator = make_grbl_emulator(settings=NO_HOMING, reset_on_open=True, boot_s=0.3)
     rig = make_rig(emulator.port, limits=LIMITS)
@@ -230,7 +230,10 @@ def test_a_controller_that_resets_when_its_port_opens(make_grbl_emulator, make_r
     rig.set_position(rail_mm=0.0, turntable_deg=0.0)
     rig.move_to(rail_mm=60.0)
     assert rig.wait_idle(timeout_s=30)["rail_mm"] == 60.0
-    assert rig.reconnect() is RigState.UNKNOWN  # the open reset it again: MPos 0, G54
+    rig.close()
+    # The emulator sees an open only after it saw the close (a pty has no DTR line to pulse).
+    wait_for(lambda: not emulator.host_connected, what="the port closed")
+    assert rig.connect() is RigState.UNKNOWN  # the open reset it again: MPos 0, G54
     with pytest.raises(RigPositionUnknown, match="reset when the port opened"):
         rig.move_to(rail_mm=10.0)
     assert rig.set_position(rail_mm=60.0, turntable_deg=0.0)["rail_mm"] == 60.0
