@@ -227,9 +227,11 @@ class GrblLink:
             # (bounded by that query's own timeout), so that ours is answered by a new one.
             owed_until = self.last_query_at + timeout_s
             if self.last_query_at > self.last_report_at and owed_until > time.monotonic():
-                owed_seq = self.status_seq
-                self.changed.wait_for(
-                    lambda: self.status_seq > owed_seq or self.lost,
+                owed_seq, garbled_seq = self.status_seq, self.garbled_seq
+                self.changed.wait_for(  # ends with the report, or a garbled line (it may be it)
+                    lambda: (
+                        self.status_seq > owed_seq or self.garbled_seq > garbled_seq or self.lost
+                    ),
                     timeout=owed_until - time.monotonic(),
                 )
             before = self.status_seq

@@ -172,9 +172,11 @@ def test_ctrl_c_during_a_move_stops_the_rig(make_grbl_emulator):
     assert emulator.alarms_raised == []
 
 
-def test_emulate_prints_its_port_and_stops_on_ctrl_c(capsys):
+def test_emulate_prints_its_port_and_stops_on_ctrl_c(capsys, tmp_path):
+    # A link of our own: the pty's /dev/pts number may be reused by anyone once it is freed.
+    link = tmp_path / "ttyGRBL"
     process = subprocess.Popen(
-        [sys.executable, "-m", "omnipolar.rig", "emulate", "grbl", "--fast"],
+        [sys.executable, "-m", "omnipolar.rig", "emulate", "grbl", "--fast", "--link", str(link)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -185,12 +187,12 @@ def test_emulate_prints_its_port_and_stops_on_ctrl_c(capsys):
         ready, _, _ = select.select([process.stdout], [], [], CHILD_TIMEOUT_S)
         assert ready, f"the emulator printed no port within {CHILD_TIMEOUT_S} s"
         port = process.stdout.readline().strip()
-        assert os.path.exists(port)
+        assert port == str(link) and os.path.realpath(port).startswith("/dev/pts/")
         assert main(["--port", port, "--timeout-s", TIMEOUT_S, "home"]) == 0
         assert "rail_mm=0.000 mm" in capsys.readouterr().out
         process.send_signal(signal.SIGINT)
         assert process.wait(timeout=CHILD_TIMEOUT_S) == 0
-        assert not os.path.exists(port)
+        assert not os.path.lexists(link)  # the emulator cleaned up
     finally:
         if process.poll() is None:
             process.kill()
