@@ -114,10 +114,11 @@ class RigFrame:
 
     def homed(self, link: GrblLink) -> None:
         """After ``$H``: select G54, the homed frame is machine coordinates."""
+        with link.lock:
+            link.expect_offsets(None, 0)  # WCO changes now: no statement's to check it against
         link.command("G54")
         with link.lock:
             link.parser_reset = False
-            link.expect_offsets(None, 0)
             self.link = link
             self.statement = PositionStatement(
                 "home", None, time.time(), {n: 0.0 for n in self.letters}, "$H homing cycle"
@@ -127,6 +128,8 @@ class RigFrame:
         """Make the current position read ``values`` (every axis; GRBL must be Idle): G92.1,
         ``G10L20P2<axes>G55``, then ``$G``, ``$#`` and a report must agree. Raises
         ``RigProtocolError`` (the position then lost) if they do not."""
+        with link.lock:
+            link.expect_offsets(None, 0)  # WCO changes now: checked again once read back
         link.command("G92.1")  # G92 does not survive a reset: the statement must not use it
         pending = link.execute(
             p.format_position_statement({self.letters[n]: v for n, v in values.items()})
