@@ -407,10 +407,19 @@ class GrblLink:
                     self._waiters > 0 or self.controller_state in BUSY_STATES
                 )
             if wanted and time.monotonic() >= next_poll:
+                with self.lock:
+                    # One query at a time: GRBL answers '?'s that came together with one
+                    # report, so with several unanswered nobody could tell which report is
+                    # fresh (fresh_report waits for the one owed, then asks). A query whose
+                    # report is overdue counts as lost.
+                    now = time.monotonic()
+                    owed = self.last_query_at > self.last_report_at
+                    ask = not owed or now - self.last_query_at > self.timeout_s
+                    if ask:
+                        self.last_query_at = now
                 try:
-                    with self.lock:
-                        self.last_query_at = time.monotonic()
-                    self._transport.write(p.STATUS_QUERY)
+                    if ask:
+                        self._transport.write(p.STATUS_QUERY)
                 except (RigDisconnected, RigTimeout):
                     pass  # the reader reports a lost port; a stuck write shows as silence
                 # Steady rate: the next poll is due one interval after the last one was due.

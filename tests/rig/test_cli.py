@@ -167,7 +167,7 @@ def test_ctrl_c_during_a_move_stops_the_rig(make_grbl_emulator):
             process.wait(timeout=5)
     assert process.returncode == 130, err
     assert "interrupted: rig stopped" in err and "omnipolar rig: interrupted" in err
-    assert emulator.machine_state == "Idle"
+    assert emulator.machine_state == "Idle", (err, emulator.received_lines[-6:])
     assert 0.0 < emulator.reported_position()["X"] < 400.0  # stopped short, under control
     assert emulator.alarms_raised == []
 
