@@ -4,7 +4,9 @@ Pelco-D is strictly request / reply, so this driver is synchronous: one transact
 under a lock, each bounded by ``timeout_s``. Every reply's checksum and address are verified
 (the 4-byte general response and the 7-byte position replies). The head knows its absolute
 position (it calibrates at power-up), so a position query confirms the position after any
-fault; ``home()`` makes it recalibrate (remote reset 0x0F).
+fault; ``home()`` makes it recalibrate (remote reset 0x0F). For the same reason it takes no
+position statement (``GrblRig.set_position``): there is no position to state, only the
+head's own, which a query reads.
 
 Angles: pan in [0, 360) degrees, positive = right; tilt 0 = level, positive = up.
 """
@@ -17,7 +19,7 @@ import threading
 import time
 from typing import NoReturn
 
-from . import protocol as p
+from . import pelco_d_protocol as p
 from .controller import Deadline, RigState, RigStatus, check_soft_limits, checked_targets
 from .errors import (
     RigAlarm,
@@ -120,6 +122,14 @@ class PelcoDHead:
     def position_known(self) -> bool:
         with self._lock:
             return None not in self._position.values()
+
+    @property
+    def transport(self) -> SerialTransport:
+        """The open port (for diagnosis: ``in_waiting``); ``RigDisconnected`` if none."""
+        transport = self._transport
+        if transport is None:
+            raise RigDisconnected(f"head on {self.port!r} is not connected; call connect()")
+        return transport
 
     # --- connection --------------------------------------------------------------------------
 

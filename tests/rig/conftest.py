@@ -1,17 +1,22 @@
 """Fixtures for the rig tests: emulators on real pseudo-terminals and drivers connected to them.
 
 No mocks: every test talks pyserial over a pty to an emulator. Emulated motion is fast
-(~1 m/s, 600 deg/s) so that a move takes 0.1-0.5 s; every wait in a test is bounded, and a
-watchdog dumps the stacks and exits if one test ever hangs.
+(~1 m/s, 600 deg/s) so that a move takes 0.1-0.5 s; a test that must act while something
+moves slows that motion down and waits for it to start. Every wait is bounded, and a watchdog
+dumps the stacks and exits if one test ever hangs. No test asserts a speed: the drivers'
+timeouts are generous (load on the machine never fakes a fault) except within
+``fault_timeout``, around a fault the driver can only see by a timeout.
 """
 
 from __future__ import annotations
 
+import contextlib
 import faulthandler
 import time
 from collections.abc import Callable, Iterator
 
 import pytest
+import serial
 
 from omnipolar.rig import GrblRig, PelcoDHead
 from omnipolar.rig.emulators import GrblEmulator, PelcoDEmulator
@@ -30,9 +35,11 @@ FAST_GRBL_SETTINGS = {
     122: 20000.0,
     123: 20000.0,
 }
-REPLY_TIMEOUT_S = 0.3  # the drivers' reply bound in tests: faults are detected this fast
+REPLY_TIMEOUT_S = 5.0  # the drivers' reply bound: no reply takes this long, whatever the load
+FAULT_TIMEOUT_S = 0.3  # within fault_timeout: a fault seen only by a timeout is seen this soon
+CONNECT_TIMEOUT_S = 10.0
 POLL_S = 0.02
-TEST_WATCHDOG_S = 30.0  # a hung test is a failure, not a stuck CI job
+TEST_WATCHDOG_S = 60.0  # a hung test is a failure, not a stuck CI job
 
 
 @pytest.fixture(autouse=True)
@@ -42,7 +49,7 @@ def watchdog() -> Iterator[None]:
     faulthandler.cancel_dump_traceback_later()
 
 
-def _wait_for(condition: Callable[[], bool], timeout_s: float = 2.0, what: str = "condition"):
+def _wait_for(condition: Callable[[], bool], timeout_s: float = 20.0, what: str = "condition"):
     """Poll ``condition`` until true; fail the test after ``timeout_s``."""
     end = time.monotonic() + timeout_s
     while not condition():
@@ -58,7 +65,35 @@ def wait_for() -> Callable[..., None]:
 
 @pytest.fixture
 def reply_timeout_s() -> float:
-    return REPLY_TIMEOUT_S
+    """The short timeout ``fault_timeout`` sets."""
+    return FAULT_TIMEOUT_S
+
+
+@contextlib.contextmanager
+def _timeout(device, timeout_s: float) -> Iterator[None]:
+    """Within: ``device`` (a GrblRig or PelcoDHead) times replies out after ``timeout_s``."""
+    saved = device.timeout_s
+    link = device.link if isinstance(device, GrblRig) else None
+    device.timeout_s = timeout_s
+    if link is not None:
+        link.timeout_s = timeout_s
+    try:
+        yield
+    finally:
+        device.timeout_s = saved
+        if link is not None:
+            link.timeout_s = saved
+
+
+@pytest.fixture
+def fault_timeout() -> Callable[..., contextlib.AbstractContextManager]:
+    """``with fault_timeout(rig): ...``: the driver's reply timeout is ``FAULT_TIMEOUT_S`` (or
+    the given one) inside, generous again after it."""
+
+    def make(device, timeout_s: float = FAULT_TIMEOUT_S):
+        return _timeout(device, timeout_s)
+
+    return make
 
 
 @pytest.fixture
@@ -73,11 +108,12 @@ def _make_rig(port: str, **options) -> GrblRig:
     options = {
         "timeout_s": REPLY_TIMEOUT_S,
         "status_interval_s": POLL_S,
-        "connect_timeout_s": 1.0,
-        "homing_timeout_s": 5.0,
+        "connect_timeout_s": CONNECT_TIMEOUT_S,
+        "homing_timeout_s": 10.0,
+        "axes": {"x": "rail_mm", "a": "turntable_deg"},
         **options,
     }
-    return GrblRig(port, axes={"x": "rail_mm", "a": "turntable_deg"}, **options)
+    return GrblRig(port, **options)
 
 
 @pytest.fixture
@@ -119,6 +155,72 @@ def idle_rig(grbl_emulator: GrblEmulator) -> Iterator[GrblRig]:
     rig.close()
 
 
+class RawPort:
+    """A bare pyserial port with bounded reads of whole lines."""
+
+    def __init__(self, path: str) -> None:
+        self.serial = serial.Serial(path, 115200, timeout=0.02)
+        self.buffer = b""
+
+    def send(self, data: bytes) -> None:
+        self.serial.write(data)
+
+    def lines_until(self, last: str, timeout_s: float = 2.0) -> list[str]:
+        """Lines received up to and including one equal to (or starting with) ``last``."""
+        end = time.monotonic() + timeout_s
+        lines: list[str] = []
+        while time.monotonic() < end:
+            self.buffer += self.serial.read(256)
+            while b"\r\n" in self.buffer:
+                raw, self.buffer = self.buffer.split(b"\r\n", 1)
+                if raw:
+                    lines.append(raw.decode("ascii", errors="replace"))
+                    if lines[-1].startswith(last):
+                        return lines
+        pytest.fail(f"no line starting {last!r} within {timeout_s} s; got {lines}")
+
+    def ask(self, line: str, last: str = "ok") -> list[str]:
+        self.send(line.encode() + b"\n")
+        return self.lines_until(last)
+
+    def status(self) -> str:
+        self.send(b"?")
+        return self.lines_until("<")[-1]
+
+    def wait_for_state(self, state: str, timeout_s: float = 10.0) -> str:
+        """Poll ``?`` until a report starts ``<state``; return it (bounded, then fail)."""
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            report = self.status()
+            if report.startswith(f"<{state}"):
+                return report
+            time.sleep(0.01)
+        pytest.fail(f"no <{state}...> report within {timeout_s} s; last {report}")
+
+    def close(self) -> None:
+        self.serial.close()
+
+
+@pytest.fixture
+def make_raw() -> Iterator[Callable[[str], RawPort]]:
+    """``make_raw(path)``: a ``RawPort`` on ``path``, closed after the test."""
+    made: list[RawPort] = []
+
+    def make(path: str) -> RawPort:
+        made.append(RawPort(path))
+        return made[-1]
+
+    yield make
+    for port in made:
+        port.close()
+
+
+@pytest.fixture
+def raw(grbl_emulator, make_raw) -> RawPort:
+    """A ``RawPort`` on the ``grbl_emulator``."""
+    return make_raw(grbl_emulator.port)
+
+
 @pytest.fixture
 def pelco_emulator() -> Iterator[PelcoDEmulator]:
     emulator = PelcoDEmulator(
@@ -134,7 +236,7 @@ def _make_head(port: str, **options) -> PelcoDHead:
         "timeout_s": REPLY_TIMEOUT_S,
         "status_interval_s": POLL_S,
         "max_speed_deg_s": 360.0,
-        "homing_timeout_s": 3.0,
+        "homing_timeout_s": 10.0,
         **options,
     }
     return PelcoDHead(port, 1, **options)

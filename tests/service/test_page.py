@@ -189,3 +189,21 @@ def test_docs_render_every_operation_offline(server, browser):
     assert problems == [], problems
     assert any(u.endswith("/docs/swagger-ui-bundle.js") for u in requested), requested
     assert any(u.endswith("/openapi.json") for u in requested), json.dumps(requested)
+
+
+def test_set_position_button_states_where_the_rig_is(server, browser):
+    page = browser.new_page()
+    page.goto(server.url + "/", wait_until="domcontentloaded")
+    page.wait_for_selector("body[data-ready=true]", timeout=20000)
+    page.fill("#rail-mm", "100")
+    page.fill("#turntable-deg", "10")
+    try:
+        page.click("#zero")
+        wait_js(
+            page,
+            "document.getElementById('rig-position').textContent"
+            " === 'rail_mm = 100.00, turntable_deg = 10.00'",
+        )
+    finally:
+        with server.client() as c:  # the shared lab back in machine coordinates
+            assert c.post("/api/rig/home").status_code == 200
