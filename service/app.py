@@ -48,7 +48,11 @@ class Context:
         self.settings = settings
         self.store: Store | None = None
         self.devices = Devices(
-            settings.camera_uri, settings.rig_url, settings.home_on_start, lab=lab
+            settings.camera_uri,
+            settings.rig_url,
+            settings.home_on_start,
+            lab=lab,
+            rig_model_path=settings.rig_model_path,
         )
         self.jobs = Jobs(settings.pair_workers)
         self.pairs: Pairs | None = None

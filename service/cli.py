@@ -13,6 +13,8 @@ import socket
 import sys
 from collections.abc import Sequence
 
+from omnipolar.app.rig_model_option import add_rig_model_argument, rig_model_from
+
 TOKEN_VARIABLE = "OMNIPOLAR_TOKEN"
 DESCRIPTION = """\
 Serve the omnipolar appliance: the live view with the mirror rim, capture of frames A and B,
@@ -82,6 +84,7 @@ def _configure(parser: argparse.ArgumentParser) -> None:
         metavar="URL",
         help="rig serial port or pyserial URL (default: a GRBL emulator)",
     )
+    add_rig_model_argument(parser)
     parser.add_argument(
         "--token",
         default=os.environ.get(TOKEN_VARIABLE),
@@ -110,6 +113,13 @@ def run(args: argparse.Namespace) -> int:
         "camera_uri": args.camera,
         "rig_url": args.rig,
     }
+    if args.rig_model is not None:
+        try:  # a bad file stops the start, rather than leaving the lab unavailable later
+            rig_model_from(args.rig_model)
+        except (ValueError, OSError) as error:
+            print(f"omnipolar serve: error: {error}", file=sys.stderr)
+            return 2
+        options["rig_model_path"] = args.rig_model
     if args.data:
         options["data_dir"] = args.data
     if args.no_home:

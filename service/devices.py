@@ -19,9 +19,15 @@ class Devices:
     """Owns the Lab (omnipolar.app.lab) or the reason it could not be opened."""
 
     def __init__(
-        self, camera_uri: str | None, rig_url: str | None, home_on_start: bool | None, lab=None
+        self,
+        camera_uri: str | None,
+        rig_url: str | None,
+        home_on_start: bool | None,
+        lab=None,
+        rig_model_path=None,
     ) -> None:
         self._camera_uri = camera_uri
+        self._rig_model_path = rig_model_path
         self._rig_url = rig_url
         self._home_on_start = rig_url is None if home_on_start is None else home_on_start
         self._lab = lab
@@ -39,8 +45,13 @@ class Devices:
                 return
             try:
                 from omnipolar.app.lab import open_lab
+                from omnipolar.app.rig_model_option import rig_model_from
 
-                self._lab = open_lab(camera_uri=self._camera_uri, rig_url=self._rig_url)
+                self._lab = open_lab(
+                    camera_uri=self._camera_uri,
+                    rig_url=self._rig_url,
+                    rig_model=rig_model_from(self._rig_model_path),
+                )
                 if self._home_on_start:
                     self._lab.home()
                 height, width = self._lab.live_frame().shape

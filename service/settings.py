@@ -50,6 +50,9 @@ class Settings(BaseModel):
     rig_url: str | None = Field(
         None, description="rig serial port / pyserial URL; None: a GRBL emulator on a pty"
     )
+    rig_model_path: Path | None = Field(
+        None, description="rig model TOML for the rig's motions; None: the built-in bench"
+    )
     home_on_start: bool | None = Field(
         None, description="home the rig when the lab opens; None: only an emulated rig"
     )

@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from omnipolar.app import calibrate_cli, capture_cli, demo, session
+from omnipolar.app import batch, calibrate_cli, capture_cli, demo, session, sweep
 from omnipolar.rig import cli as rig_cli
 from omnipolar.service import cli as service_cli
 
@@ -29,6 +29,8 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     demo.register(commands)
     capture_cli.register(commands)
     calibrate_cli.register(commands)
+    sweep.register(commands)
+    batch.register(commands)
     rig_cli.register(commands, argv)
     service_cli.register(commands)
     return parser

@@ -14,12 +14,17 @@ position the rig *reports*, through the rig model: the pair then has a known gro
 motion, and everything between the user and the rig is the code a real bench runs. With a real
 camera (``camera_uri``) the frames come from it and the rig model still gives the motion the
 rig reports. Moves block until the rig is idle; a live view and stop() work during a move.
+
+Two rig models: ``rig_model`` is what the software believes (the motions it reports), and
+``sim://?rig_model=FILE.toml`` the geometry the sim renders with (by default the same), so a
+bench whose camera is not where the software thinks can be simulated.
 """
 
 from __future__ import annotations
 
 import threading
 import time
+import urllib.parse
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -27,7 +32,7 @@ import numpy as np
 from omnipolar import capture
 from omnipolar.cameras import paper_camera
 from omnipolar.rig.grbl import GrblRig
-from omnipolar.rig.model import RigModel
+from omnipolar.rig.model import RigModel, load_rig_model
 
 IMAGE_SIZE_PX = 1024
 SIM_URI = "sim://?scene=room&noise=1&fps=30"  # 30 Hz: a live view needs no more
@@ -78,6 +83,7 @@ class Shot:
     timestamp_ns: int  # CLOCK_MONOTONIC of the exposure
     sequence: int = 0
     meta: dict = field(default_factory=dict)
+    frame: object = None  # the capture.Frame itself, for capture.save_frame
 
 
 class Lab:
@@ -96,6 +102,10 @@ class Lab:
         self.model = rig_model or RigModel.from_toml(DEFAULT_RIG_MODEL)
         self.camera_uri = camera_uri or SIM_URI
         self.simulated_camera = self.camera_uri.startswith("sim:")
+        # sim://?rig_model=FILE is the geometry the sim renders with, a rig the software's model
+        # (self.model, from --rig-model) may get wrong; the C++ sim never sees the parameter.
+        device_uri, truth_path = split_sim_rig_model(self.camera_uri)
+        self.sim_model = load_rig_model(truth_path) if truth_path else self.model
         # Moves are serialised by one lock and frames by another, so that a live view keeps
         # streaming and stop() gets through while a move is under way (GrblRig's status and
         # realtime commands are thread-safe).
@@ -114,9 +124,7 @@ class Lab:
             self._rig = GrblRig(rig_url, RIG_AXES, homing_timeout_s=30.0)
             self._rig.connect()
             width, height = image_size
-            self._device = capture.open(
-                self.camera_uri, camera=self.camera, width=width, height=height
-            )
+            self._device = capture.open(device_uri, camera=self.camera, width=width, height=height)
         except BaseException:
             self.close()
             raise
@@ -163,6 +171,7 @@ class Lab:
                 position=position,
                 timestamp_ns=frame.timestamp_ns,
                 sequence=frame.sequence,
+                frame=frame,
             )
 
     def live_frame(self, timeout_ms: int = 1000) -> np.ndarray:
@@ -184,9 +193,19 @@ class Lab:
                 "camera_stats": dict(self._device.stats()) if self._device else None,
             }
 
+    def camera_description(self) -> dict:
+        """URI, backend, model and negotiated configuration: a recording's recording.json."""
+        device = self._device
+        return {
+            "device": self.camera_uri,
+            "backend": device.backend,
+            "model": device.model,
+            "config": device.config,
+        }
+
     def _sim_pose(self, position: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
         # The sim wants X_cam = R (X_world - t); the model gives X_base = R_bc X_cam + F.
-        R_base_from_camera, viewpoint = self.model.camera_pose(position)
+        R_base_from_camera, viewpoint = self.sim_model.camera_pose(position)
         return R_base_from_camera.T, viewpoint
 
     def _fresh_frame(self, timeout_ms: int):
@@ -230,6 +249,24 @@ class Lab:
 
     def __exit__(self, *exc_info: object) -> None:
         self.close()
+
+
+def split_sim_rig_model(uri: str) -> tuple[str, str | None]:
+    """(the URI without its rig_model parameter, that parameter's file or None); only sim://
+    URIs carry one."""
+    if not uri.startswith("sim:") or "?" not in uri:
+        return uri, None
+    head, _, query = uri.partition("?")
+    kept, path = [], None
+    for item in query.split("&"):
+        key, _, value = item.partition("=")
+        if key == "rig_model":
+            if not value:
+                raise ValueError("sim:// parameter rig_model needs a file (rig_model=FILE.toml)")
+            path = urllib.parse.unquote(value)
+        elif item:
+            kept.append(item)
+    return (head + "?" + "&".join(kept) if kept else head), path
 
 
 def open_lab(camera_uri: str | None = None, rig_url: str | None = None, **options) -> Lab:

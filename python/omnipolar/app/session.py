@@ -22,6 +22,7 @@ from tqdm import tqdm
 
 from omnipolar import pipeline
 from omnipolar.app.lab import open_lab
+from omnipolar.app.rig_model_option import add_rig_model_argument, rig_model_from
 from omnipolar.metrics import angle_deg, rotation_error_deg
 
 CONIC_POINTS = 4
@@ -34,10 +35,11 @@ def run_session(
     start: dict[str, float],
     move: dict[str, float],
     options: pipeline.PairOptions,
+    rig_model=None,
 ) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     steps = tqdm(total=6, desc="session", unit="step", leave=False)
-    with open_lab(camera_uri, rig_url) as lab:
+    with open_lab(camera_uri, rig_url, rig_model=rig_model) as lab:
         steps.set_postfix_str("homing")
         lab.home()
         lab.move(**start)
@@ -192,6 +194,7 @@ def register(commands: argparse._SubParsersAction) -> None:
         default=None,
         help="GRBL serial port or pyserial URL (default: an emulator on a pty)",
     )
+    add_rig_model_argument(parser)
     parser.add_argument(
         "--start",
         type=lambda s: _axis_values(s, "--start"),
@@ -222,7 +225,15 @@ def register(commands: argparse._SubParsersAction) -> None:
 
     def run(args: argparse.Namespace) -> int:
         options = pipeline.PairOptions(detector=args.detector, threshold_px=args.threshold_px)
-        report = run_session(args.out, args.camera, args.rig, args.start, args.move, options)
+        report = run_session(
+            args.out,
+            args.camera,
+            args.rig,
+            args.start,
+            args.move,
+            options,
+            rig_model=rig_model_from(args.rig_model),
+        )
         print_summary(report, args.out)
         return 0
 
