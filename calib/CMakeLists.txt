@@ -6,6 +6,7 @@ set(calib_test_sources)
 include(rim.cmake)        # mirror-rim detection and circle / ellipse fit; Fig. 7 pattern, alignment
 include(calibrate.cmake)  # checkerboard calibration of every model (Ceres), model conversion
 include(detect.cmake)     # checkerboard corners on catadioptric images
+include(rig.cmake)        # the rig model from the camera's motions (hand-eye)
 
 if(NOT calib_sources)
   return()  # no part built yet

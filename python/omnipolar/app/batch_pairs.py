@@ -62,7 +62,7 @@ def _neighbour_pairs(frames: dict) -> list[tuple[int, int]]:
         by_place[(pose.pass_index, *place)] = index
     pairs = set()
     for (pass_index, *place), index in by_place.items():
-        steps = [(1, 0), (0, 1)] if len(place) == 2 else [(1,)]
+        steps = [(1, 0), (0, 1), (1, 1), (1, -1)] if len(place) == 2 else [(1,)]
         for step in steps:
             other = by_place.get((pass_index, *(p + s for p, s in zip(place, step, strict=True))))
             if other is not None:

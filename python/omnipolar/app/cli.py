@@ -12,7 +12,15 @@ from __future__ import annotations
 import argparse
 import sys
 
-from omnipolar.app import batch, calibrate_cli, capture_cli, demo, session, sweep
+from omnipolar.app import (
+    batch,
+    calibrate_cli,
+    capture_cli,
+    demo,
+    rig_model_cli,
+    session,
+    sweep,
+)
 from omnipolar.rig import cli as rig_cli
 from omnipolar.service import cli as service_cli
 
@@ -31,6 +39,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     calibrate_cli.register(commands)
     sweep.register(commands)
     batch.register(commands)
+    rig_model_cli.register(commands)
     rig_cli.register(commands, argv)
     service_cli.register(commands)
     return parser

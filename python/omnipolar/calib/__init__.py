@@ -6,4 +6,9 @@ rim = calib.fit_rim(image)   # .center (u, v), .radius, .center_sigma, .radius_s
 
 from omnipolar._core.calib import detect_corners  # noqa: F401  (checkerboard corners)
 from omnipolar.calib.board import *  # noqa: F401,F403  (checkerboard calibration, interop)
+from omnipolar.calib.rig_model import (  # noqa: F401  (the rig model from the camera's motions)
+    RigModelFit,
+    RigModelUndetermined,
+    fit_rig_model,
+)
 from omnipolar.calib.rim import *  # noqa: F401,F403  (rim fit, pattern, alignment)
