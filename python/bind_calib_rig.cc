@@ -50,7 +50,7 @@ nb::dict FitRigModelPy(nb::handle readings, nb::handle R, nb::handle t,
     p.R = Matrix3Row(rotations, i);
     p.t = translations.rows<3>().row(i).transpose();
     p.rotation_covariance = Matrix3Row(covariances, i);
-    p.sigma_translation_rad = sigmas.rows<1>()(i, 0);
+    p.sigma_translation_rad = sigmas.array.data()[i];  // (N, 1): one value a row
   }
   RigGauge gauge;
   gauge.turntable_axis = AsVector3(turntable_axis, "turntable_axis");

@@ -107,7 +107,16 @@ def run_batch(
     rig_model_text = (
         Path(rig_model_path).read_text(encoding="utf-8") if rig_model_path else sweep.rig_model_toml
     )
-    summary = {"pairs": len(pairs), "already_done": 0, "computed": 0, "failed": 0, "lost": []}
+    summary = {
+        "pairs": len(pairs),
+        "already_done": 0,
+        "computed": 0,
+        "failed": 0,
+        "lost": [],
+        "startup_s": 0.0,  # starting or reaching the cluster
+        "compute_s": 0.0,  # first submission to last result
+        "write_s": 0.0,  # the client's SQLite writes, within compute_s
+    }
     with PairStore(Path(folder) / TABLE) as store:
         # A pair's row depends on the options and the rig model, not on the rule that chose it.
         store.check_settings({"options": options, "rig_model_toml": rig_model_text})
@@ -116,6 +125,7 @@ def run_batch(
         summary["already_done"] = len(pairs) - len(todo)
         if todo:
             tasks = batch_tasks(sweep, todo, options, send_frames)
+            clock = time.perf_counter()
             with (
                 _dask_client(workers, scheduler) as client,
                 tqdm(
@@ -126,11 +136,16 @@ def run_batch(
                     disable=quiet,
                 ) as bar,
             ):
+                summary["startup_s"] = time.perf_counter() - clock
+                clock = time.perf_counter()
                 for result in _stream_results(client, tasks, summary):
+                    written = time.perf_counter()
                     store.insert(pair_row(result, frames, rig_model))
+                    summary["write_s"] += time.perf_counter() - written
                     summary["computed"] += 1
                     summary["failed"] += result["status"] != "ok"
                     bar.update(1)
+                summary["compute_s"] = time.perf_counter() - clock
     if report:
         from omnipolar.app.batch_report import write_report
 

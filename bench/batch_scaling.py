@@ -1,0 +1,245 @@
+"""How `omnipolar batch` scales, in one run, on the same sweep's pairs (pairs/s):
+
+    a plain serial Python loop (pair_task on each pair, in this process: OpenCV's pool on every
+      core), and the same loop on one core (OPENCV_FOR_THREADS_NUM=1, as every worker runs);
+    batch on a LocalCluster of 1 and of 2 worker processes;
+    batch on a `dask scheduler` with 2 separately started `dask worker` processes.
+
+Then where the time goes (per pair, on the workers: reading the frames, features, robust E,
+refinement; on the client: SQLite writes; the rest of the wall time is transfer and
+scheduling), the scheduler's overhead per task measured with empty tasks of a result's size,
+and what a 100-node cluster would need (I/O and result bytes per pair).
+
+    .venv/bin/python bench/batch_scaling.py [--rail 0:200:50 --turntable 0:60:15 --size 1024]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pickle
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from omnipolar.app.batch import TABLE, WORKER_ENV, batch_tasks, run_batch
+from omnipolar.app.batch_pairs import select_pairs
+from omnipolar.app.batch_tasks import pair_task
+from omnipolar.app.sweep import run_sweep
+from omnipolar.app.sweep_files import read_sweep
+from omnipolar.app.sweep_plan import grid_plan, parse_range
+
+DASK = Path(sys.executable).with_name("dask")
+OVERHEAD_TASKS = 400
+
+
+def sweep_tasks(folder: Path) -> list[dict]:
+    sweep = read_sweep(folder)
+    pairs = select_pairs(sweep.frames(), "neighbours", None, sweep.rig_model)
+    return batch_tasks(sweep, pairs, {})
+
+
+def serial(folder: Path) -> dict:
+    """The plain loop: every pair in this process, one after the other."""
+    tasks = sweep_tasks(folder)
+    start = time.perf_counter()
+    results = [pair_task(task) for task in tasks]
+    wall = time.perf_counter() - start
+    return {"pairs": len(tasks), "wall_s": wall, "results": results}
+
+
+def serial_in_child(folder: Path, env: dict) -> dict:
+    run = subprocess.run(
+        [sys.executable, __file__, "--serial-child", str(folder)],
+        env={**os.environ, **env},
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return json.loads(run.stdout.strip().splitlines()[-1])
+
+
+def batch(folder: Path, **how) -> dict:
+    (folder / TABLE).unlink(missing_ok=True)
+    for extra in ("-wal", "-shm"):
+        Path(str(folder / TABLE) + extra).unlink(missing_ok=True)
+    return run_batch(folder, "neighbours", quiet=True, report=False, **how)
+
+
+def noop(payload: bytes) -> bytes:
+    return payload
+
+
+class ExternalCluster:
+    """`dask scheduler` and `dask worker` processes, started here and stopped on exit."""
+
+    def __init__(self, workers: int, where: Path) -> None:
+        self.workers, self.file, self.processes = workers, where / "scheduler.json", []
+
+    def __enter__(self) -> str:
+        from distributed import Client
+
+        env = {**os.environ, **WORKER_ENV, "PYTHONPATH": os.pathsep.join(filter(None, sys.path))}
+        quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "env": env}
+        self.processes.append(
+            subprocess.Popen(
+                [
+                    str(DASK),
+                    "scheduler",
+                    "--host",
+                    "127.0.0.1",
+                    "--port",
+                    "0",
+                    "--no-dashboard",
+                    "--scheduler-file",
+                    str(self.file),
+                ],
+                **quiet,
+            )
+        )
+        deadline = time.monotonic() + 120
+        while not self.file.exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        for _ in range(self.workers):
+            self.processes.append(
+                subprocess.Popen(
+                    [
+                        str(DASK),
+                        "worker",
+                        "--scheduler-file",
+                        str(self.file),
+                        "--nthreads",
+                        "1",
+                        "--no-dashboard",
+                        "--host",
+                        "127.0.0.1",
+                    ],
+                    **quiet,
+                )
+            )
+        with Client(scheduler_file=str(self.file), timeout="60s") as client:
+            client.wait_for_workers(self.workers, timeout=300)
+            return client.scheduler.address
+
+    def __exit__(self, *exc_info) -> None:
+        for process in self.processes:
+            process.terminate()
+        for process in self.processes:
+            try:
+                process.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                process.kill()
+
+
+def task_overhead_ms(address: str, result_bytes: int) -> float:
+    """Wall time per empty task carrying a result's bytes, submitted as batch submits."""
+    from distributed import Client, as_completed
+
+    payload = b"x" * result_bytes
+    with Client(address) as client:
+        client.gather(client.map(noop, [payload] * 10, pure=False))  # warm up
+        start = time.perf_counter()
+        futures = client.map(noop, [payload] * OVERHEAD_TASKS, pure=False)
+        for future in as_completed(futures):
+            future.result()
+        return (time.perf_counter() - start) / OVERHEAD_TASKS * 1e3
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rail", default="0:200:50")
+    parser.add_argument("--turntable", default="0:60:15")
+    parser.add_argument("--size", type=int, default=1024)
+    parser.add_argument("--serial-child", type=Path, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.serial_child:
+        answer = serial(args.serial_child)
+        print(json.dumps({"pairs": answer["pairs"], "wall_s": answer["wall_s"]}))
+        return
+
+    with tempfile.TemporaryDirectory(prefix="batch_scaling_") as tmp:
+        folder = Path(tmp) / "sweep"
+        plan = grid_plan(parse_range(args.rail, "--rail"), parse_range(args.turntable, "--t"))
+        run_sweep(folder, plan, size_px=args.size, quiet=True)
+        print(
+            f"sweep: {len(plan)} poses at {args.size} px; load average before "
+            f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
+        )
+
+        figures = {}
+        plain = serial(folder)
+        pairs = plain["pairs"]
+        figures["serial loop (OpenCV pool)"] = pairs / plain["wall_s"]
+        one_core = serial_in_child(folder, WORKER_ENV)
+        figures["serial loop, 1 core"] = pairs / one_core["wall_s"]
+        runs = {}
+        for workers in (1, 2):
+            runs[f"LocalCluster, {workers} worker(s)"] = batch(folder, workers=workers)
+        with ExternalCluster(2, Path(tmp)) as address:
+            runs["scheduler + 2 dask workers"] = batch(folder, scheduler=address)
+            overhead = {}
+            result_bytes = statistics.median(len(pickle.dumps(r)) for r in plain["results"])
+            overhead["result"] = task_overhead_ms(address, int(result_bytes))
+        for name, summary in runs.items():
+            figures[name] = summary["computed"] / summary["compute_s"]
+
+        print(f"\n{pairs} pairs (neighbours, diagonals included), pairs/s:")
+        for name, rate in figures.items():
+            print(f"  {name:<32} {rate:7.2f}")
+        ratio = figures["LocalCluster, 2 worker(s)"] / figures["LocalCluster, 1 worker(s)"]
+        print(f"  scaling, 2 local workers / 1: {ratio:.2f}x (goal >= 1.8x)")
+        external = figures["scheduler + 2 dask workers"] / figures["LocalCluster, 1 worker(s)"]
+        print(f"  scaling, 2 dask workers / 1 local: {external:.2f}x")
+
+        ok = [r for r in plain["results"] if r["status"] == "ok"]
+        stages = {}
+        for stage in ("read", "features", "robust", "refine", "conics", "total"):
+            values = [r["timings_ms"][stage] for r in ok if stage in r["timings_ms"]]
+            stages[stage] = statistics.median(values) if values else 0.0
+        print("\nwhere the time goes (median per pair, serial loop in this process):")
+        for stage, ms in stages.items():
+            print(f"  {stage:<10} {ms:8.1f} ms")
+        for name, summary in runs.items():
+            per_pair_ms = summary["compute_s"] / summary["computed"] * 1e3
+            write_ms = summary["write_s"] / summary["computed"] * 1e3
+            print(
+                f"  {name}: {per_pair_ms:.1f} ms of wall per pair, of which SQLite writes "
+                f"{write_ms:.2f} ms; cluster start {summary['startup_s']:.1f} s"
+            )
+        tasks = sweep_tasks(folder)
+        task_bytes = statistics.median(len(pickle.dumps(t)) for t in tasks)
+        frames = read_sweep(folder).frames()
+        png_bytes = statistics.median(f.png.stat().st_size for f in frames.values())
+        print(
+            f"  scheduler overhead: {overhead['result']:.2f} ms per empty task carrying "
+            f"{result_bytes / 1024:.1f} KiB (the median result) on 2 dask workers"
+        )
+
+        print("\na 100-node cluster (per pair):")
+        print(
+            f"  reads 2 frames: {2 * png_bytes / 1e6:.2f} MB of PNG (from shared storage, or "
+            "in the task with --send-frames)"
+        )
+        print(
+            f"  task {task_bytes / 1024:.2f} KiB out, result {result_bytes / 1024:.1f} KiB back "
+            "to the client, one SQLite row"
+        )
+        best_ms = stages["total"] + stages["read"]
+        rate_per_core = 1e3 / best_ms
+        print(
+            f"  one core does {rate_per_core:.1f} pairs/s: 100 nodes x 2 cores need "
+            f"{200 * rate_per_core:.0f} pairs/s of scheduling ({1e3 / (200 * rate_per_core):.2f}"
+            f" ms per task; measured overhead here {overhead['result']:.2f} ms), "
+            f"{200 * rate_per_core * 2 * png_bytes / 1e6:.0f} MB/s of frame reads and "
+            f"{200 * rate_per_core * result_bytes / 1e6:.1f} MB/s of results into one client"
+        )
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()

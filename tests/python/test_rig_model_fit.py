@@ -1,0 +1,141 @@
+"""The rig model from the images, end to end on a sim whose true rig is not the one the
+software believes: sweep -> batch -> rig-model fit recovers the truth, and a session with the
+fitted model matches the rig's motion as the exact sim does; a one-axis sweep is refused."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from sweep_helpers import OFFSET_MM, SIZE_PX, misplaced_rig_toml, omnipolar
+
+from omnipolar.app.lab import SIM_URI
+from omnipolar.metrics import angle_deg, rotation_error_deg
+from omnipolar.rig.model import RigModel, load_rig_model
+
+# The issue's bounds for a 5 x 7 sweep.
+MAX_OFFSET_ERROR_MM, MAX_ANGLE_ERROR_DEG = 0.5, 0.05
+# The exact sim's bounds in test_session.py (150 mm of rail, 15 deg of turntable, 1024 px).
+SESSION_ROTATION_DEG, SESSION_TRANSLATION_DEG = 0.3, 1.0
+
+
+@pytest.fixture(scope="module")
+def fitted(tmp_path_factory):
+    root = tmp_path_factory.mktemp("handeye")
+    truth = root / "truth.toml"
+    truth.write_text(misplaced_rig_toml())
+    out = root / "sweep"
+    camera = f"{SIM_URI}&rig_model={truth}"
+    omnipolar(
+        "sweep",
+        "--out",
+        str(out),
+        "--rail",
+        "0:200:50",
+        "--turntable",
+        "0:90:15",
+        "--camera",
+        camera,
+        "--size",
+        SIZE_PX,
+        "--quiet",
+    )
+    omnipolar("batch", str(out), "--workers", "2", "--quiet")
+    run = omnipolar("rig-model", "fit", str(out), "--out", str(root / "rig.toml"))
+    return root, camera, run.stdout
+
+
+def test_the_fit_recovers_the_sims_true_rig(fitted):
+    root, _, stdout = fitted
+    truth = RigModel.from_toml(misplaced_rig_toml())
+    model = load_rig_model(root / "rig.toml")  # the rig-model schema, read back
+    assert model.axis_names == ["rail_mm", "turntable_deg"]
+    summary = json.loads((root / "rig.json").read_text())
+    print(stdout)
+    offset = np.linalg.norm(model.viewpoint_mm[:2])
+    assert offset == pytest.approx(summary["viewpoint_offset_mm"], abs=1e-9)
+    assert abs(offset - OFFSET_MM) < MAX_OFFSET_ERROR_MM
+    assert np.linalg.norm(model.viewpoint_mm - truth.viewpoint_mm) < MAX_OFFSET_ERROR_MM
+    assert rotation_error_deg(model.camera_rotation, truth.camera_rotation) < MAX_ANGLE_ERROR_DEG
+    rail, true_rail = model.joints[0].vector, truth.joints[0].vector
+    assert angle_deg(rail, true_rail) < MAX_ANGLE_ERROR_DEG
+    assert summary["rail_tilt_deg"] == pytest.approx(1.0, abs=MAX_ANGLE_ERROR_DEG)
+    # The stated 1-sigmas are small enough to vouch for those bounds.
+    sigma = summary["sigma"]
+    assert sigma["viewpoint_offset_mm"] < MAX_OFFSET_ERROR_MM / 3
+    assert max(v for k, v in sigma.items() if k.endswith("_deg")) < MAX_ANGLE_ERROR_DEG / 3
+
+
+def _session(out, camera: str, *rig_model: str) -> dict:
+    omnipolar("session", "--camera", camera, *rig_model, "--out", str(out))
+    return json.loads((out / "report.json").read_text())
+
+
+def test_a_session_with_the_fitted_model_matches_the_rigs_motion(fitted):
+    root, camera, _ = fitted
+    believed = _session(root / "believed", camera)  # the default model: 60 mm, no tilt
+    assert (
+        believed["rotation_error_deg"] > SESSION_ROTATION_DEG
+        or believed["translation_error_deg"] > SESSION_TRANSLATION_DEG
+    ), "the default model should disagree with this rig"
+    fitted_report = _session(root / "fitted", camera, "--rig-model", str(root / "rig.toml"))
+    assert fitted_report["rotation_error_deg"] < SESSION_ROTATION_DEG
+    assert fitted_report["translation_error_deg"] < SESSION_TRANSLATION_DEG
+    print(
+        f"default model: {believed['rotation_error_deg']:.3f} / "
+        f"{believed['translation_error_deg']:.3f} deg; fitted: "
+        f"{fitted_report['rotation_error_deg']:.3f} / {fitted_report['translation_error_deg']:.3f}"
+    )
+
+
+def test_a_sweep_of_the_rail_alone_names_what_it_cannot_determine(tmp_path):
+    out = tmp_path / "sweep"
+    omnipolar(
+        "sweep",
+        "--out",
+        str(out),
+        "--rail",
+        "0:100:50",
+        "--turntable",
+        "0",
+        "--size",
+        SIZE_PX,
+        "--quiet",
+    )
+    omnipolar("batch", str(out), "--pairs", "all", "--workers", "1", "--quiet")
+    run = omnipolar("rig-model", "fit", str(out), "--out", str(tmp_path / "rig.toml"), check=False)
+    assert run.returncode == 2
+    assert (
+        "omnipolar rig-model: error: the sweep does not determine viewpoint_offset_mm" in run.stderr
+    )
+    assert "turntable never turned" in run.stderr
+    assert not (tmp_path / "rig.toml").exists()
+
+
+def test_the_fit_refuses_malformed_pairs():
+    from omnipolar import calib
+
+    R = np.eye(3)[None].repeat(3, axis=0)
+    with pytest.raises(ValueError, match="t must be a unit vector"):
+        calib.fit_rig_model(
+            [0, 0, 50],
+            [0, 15, 0],
+            [50, 15, 50],
+            [15, 30, 15],
+            R,
+            [[100.0, 0, 0]] * 3,
+            np.eye(3)[None].repeat(3, 0) * 1e-6,
+            [0.1] * 3,
+        )
+    with pytest.raises(ValueError, match=r"R must have shape \(3, 3, 3\)"):
+        calib.fit_rig_model(
+            [0, 0, 50],
+            [0, 15, 0],
+            [50, 15, 50],
+            [15, 30, 15],
+            np.eye(3),
+            [[1.0, 0, 0]] * 3,
+            np.eye(3)[None].repeat(3, 0) * 1e-6,
+            [0.1] * 3,
+        )
