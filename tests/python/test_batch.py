@@ -23,7 +23,9 @@ from sweep_helpers import (
 )
 
 from omnipolar.app.batch import TABLE, WORKER_ENV
+from omnipolar.app.batch_pairs import select_pairs
 from omnipolar.app.batch_store import RUN_COLUMNS, read_pairs
+from omnipolar.app.sweep_files import read_sweep
 
 GRID = ["--rail", "0:200:100", "--turntable", "0:30:15"]  # 3 x 3 poses; at 512 px the
 # pipeline needs ~100 mm of rail to tell a baseline from a rotation
@@ -48,10 +50,12 @@ def copy_of(sweep: Path, where: Path) -> Path:
     return folder
 
 
-def comparable(folder: Path) -> dict:
-    """The table by pair, without what says where and when a pair ran."""
+def comparable(folder: Path, pairs: set) -> dict:
+    """The table's rows of `pairs`, without what says where and when a pair ran."""
     rows = {}
     for row in read_pairs(folder / TABLE):
+        if (row["a"], row["b"]) not in pairs:
+            continue
         kept = {k: v for k, v in row.items() if k not in RUN_COLUMNS}
         if kept["residuals_px"] is not None:
             kept["residuals_px"] = kept["residuals_px"].tolist()
@@ -69,16 +73,27 @@ def local_table(sweep_folder, tmp_path_factory):
     return folder, first, run.stdout
 
 
+def neighbour_pairs(folder: Path) -> set[tuple[int, int]]:
+    sweep = read_sweep(folder)
+    return set(select_pairs(sweep.frames(), "neighbours", None, sweep.rig_model))
+
+
 def test_a_local_batch_writes_one_row_per_pair_and_a_report(local_table):
     folder, first, stdout = local_table
-    rows = read_pairs(folder / TABLE)
-    assert len(first) > 0 and len(first) < NEIGHBOUR_PAIRS
-    # The second run computed only what the first had not: its rows are untouched.
-    assert f"{len(first)} done before, {NEIGHBOUR_PAIRS - len(first)} now" in stdout
+    neighbours = neighbour_pairs(folder)
+    assert len(neighbours) == NEIGHBOUR_PAIRS
+    every = read_pairs(folder / TABLE)
+    assert len(every) == len(neighbours | set(first)) == len({(r["a"], r["b"]) for r in every})
+    # The second run computed only the neighbours the first had not: its rows are untouched.
+    before = len(neighbours & set(first))
+    assert 0 < before < NEIGHBOUR_PAIRS
+    assert (
+        f"{NEIGHBOUR_PAIRS} pairs, {before} done before, {NEIGHBOUR_PAIRS - before} now" in stdout
+    )
     assert {
-        (r["a"], r["b"]): r["finished_unix_s"] for r in rows if (r["a"], r["b"]) in first
+        (r["a"], r["b"]): r["finished_unix_s"] for r in every if (r["a"], r["b"]) in first
     } == first
-    assert len(rows) == NEIGHBOUR_PAIRS == len({(r["a"], r["b"]) for r in rows})
+    rows = [r for r in every if (r["a"], r["b"]) in neighbours]
     ok = [r for r in rows if r["status"] == "ok"]
     for row in rows:
         assert row["a"] < row["b"]
@@ -95,8 +110,8 @@ def test_a_local_batch_writes_one_row_per_pair_and_a_report(local_table):
     # Every pair that moves the rail has a baseline the pipeline can use.
     assert all(r["status"] == "ok" for r in rows if r["rig_baseline_mm"] >= 50.0)
     assert len(ok) >= 14
-    summary = json.loads((folder / "report.json").read_text())
-    assert summary["pairs"] == NEIGHBOUR_PAIRS and summary["ok"] == len(ok)
+    summary = json.loads((folder / "report.json").read_text())  # the report covers every row
+    assert summary["pairs"] == len(every)
     page = (folder / "report.html").read_text()
     for figure in ("errors_vs_baseline.png", "errors_vs_angle.png", "inliers.png"):
         assert figure in page and (folder / figure).stat().st_size > 5000
@@ -184,5 +199,6 @@ def test_a_cluster_batch_survives_a_killed_worker_and_matches_the_local_table(
     assert held_row["worker"] and not held_row["worker"].endswith(f":{gated.pid}")
     with sqlite3.connect(folder / TABLE) as db:  # the primary key (a, b) is what forbids twins
         assert db.execute("SELECT COUNT(*) FROM pairs").fetchone()[0] == NEIGHBOUR_PAIRS
-    assert comparable(folder) == comparable(local_table[0])
+    neighbours = neighbour_pairs(folder)
+    assert comparable(folder, neighbours) == comparable(local_table[0], neighbours)
     assert os.path.exists(folder / "report.html")

@@ -85,7 +85,7 @@ def test_a_rig_fault_stops_the_sweep_naming_the_pose_and_the_reason(tmp_path):
     from omnipolar.rig.emulators import GrblEmulator
 
     out = tmp_path / "sweep"
-    with GrblEmulator("XYZA", settings={**_EMULATOR_SETTINGS, 21: 1}).start() as emulator:
+    with GrblEmulator("XYZA", settings={**_EMULATOR_SETTINGS, 21: 1}) as emulator:
         sweep = start_omnipolar(
             "sweep", "--out", str(out), *GRID, "--size", SIZE_PX, "--rig", emulator.port, "--quiet"
         )
