@@ -202,3 +202,19 @@ def test_a_cluster_batch_survives_a_killed_worker_and_matches_the_local_table(
     neighbours = neighbour_pairs(folder)
     assert comparable(folder, neighbours) == comparable(local_table[0], neighbours)
     assert os.path.exists(folder / "report.html")
+
+
+def test_a_task_carrying_the_frames_bytes_gives_the_result_of_one_carrying_paths(sweep_folder):
+    from omnipolar.app.batch import batch_tasks
+    from omnipolar.app.batch_tasks import pair_task
+
+    sweep = read_sweep(sweep_folder)
+    pair = [(0, 5)]  # 100 mm of rail
+    by_path = batch_tasks(sweep, pair, {})[0]
+    by_bytes = batch_tasks(sweep, pair, {}, send_frames=True)[0]
+    assert isinstance(by_path["frame_a"], str) and isinstance(by_bytes["frame_a"]["png"], bytes)
+    json.dumps(by_path)  # plain data: nothing native travels
+    a, b = pair_task(by_path), pair_task(by_bytes)
+    assert a["status"] == b["status"] == "ok"
+    for key in ("E", "R", "t", "num_inliers", "residuals_px"):
+        assert a[key] == b[key], key

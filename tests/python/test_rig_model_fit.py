@@ -112,7 +112,7 @@ def test_a_sweep_of_the_rail_alone_names_what_it_cannot_determine(tmp_path):
         "--out",
         str(out),
         "--rail",
-        "0:100:50",
+        "0:200:100",  # at 512 px the pipeline needs ~100 mm to see a baseline
         "--turntable",
         "0",
         "--size",
