@@ -74,6 +74,10 @@ class PairStore:
         self.path = Path(path)
         self._db = sqlite3.connect(self.path, timeout=30.0)
         self._db.execute("PRAGMA journal_mode=WAL")
+        # A commit survives the client being killed (kill -9, a crash) without an fsync of its
+        # own; a power cut may lose the last rows, which the next run computes again. An fsync
+        # per row cost 12-27 ms here, more than a pair's result is worth to a large cluster.
+        self._db.execute("PRAGMA synchronous=NORMAL")
         columns = ", ".join(f"{name} {kind}" for name, kind in COLUMNS.items())
         with self._db:
             self._db.execute(f"CREATE TABLE IF NOT EXISTS pairs ({columns}, PRIMARY KEY (a, b))")
