@@ -70,9 +70,8 @@ struct PairResidual {
     Matrix3<T> turn;
     ceres::AngleAxisToRotationMatrix(omega, turn.data());  // both column-major
     const Matrix3<T> Rc = turn * rig.camera_rotation.cast<T>();
-    const Vector3<T> d = (rig.rail.cast<T>() + rail[0] * rail_u.cast<T>() +
-                          rail[1] * rail_v.cast<T>())
-                             .normalized();
+    const Vector3<T> d =
+        (rig.rail.cast<T>() + rail[0] * rail_u.cast<T>() + rail[1] * rail_v.cast<T>()).normalized();
     const Vector3<T> F0(offset[0], T(0), T(height_mm));
     const Matrix3<T> Za = RotZ<T>(pair.turntable_a_rad), Zb = RotZ<T>(pair.turntable_b_rad);
     const Matrix3<T> Ra = Za * Rc, Rb = Zb * Rc;
@@ -119,7 +118,7 @@ Whitening WhiteningOf(const std::vector<RigMotionPair>& pairs) {
 class FitProblem {
  public:
   FitProblem(const std::vector<RigMotionPair>& pairs, const GaugeRig& rig, double height_mm,
-          const Whitening& whitening, double scale, double huber_scale) {
+             const Whitening& whitening, double scale, double huber_scale) {
     ceres::Problem::Options options;
     problem_ = std::make_unique<ceres::Problem>(options);
     for (size_t i = 0; i < pairs.size(); ++i) {
@@ -377,8 +376,8 @@ void Residuals(const std::vector<RigMotionPair>& pairs, const GaugeRig& rig, dou
     const Eigen::Matrix3d Zb = RotZ<double>(p.turntable_b_rad);
     const Eigen::Vector3d F0(rig.offset_mm, 0.0, height_mm);
     const Eigen::Matrix3d Ra = Za * rig.camera_rotation, Rb = Zb * rig.camera_rotation;
-    const Eigen::Vector3d t = Ra.transpose() * (p.rail_b_mm * rig.rail + Zb * F0 -
-                                                p.rail_a_mm * rig.rail - Za * F0);
+    const Eigen::Vector3d t =
+        Ra.transpose() * (p.rail_b_mm * rig.rail + Zb * F0 - p.rail_a_mm * rig.rail - Za * F0);
     const double r = Eigen::AngleAxisd(p.R * (Rb.transpose() * Ra).transpose()).angle();
     const double c = std::clamp(t.normalized().dot(p.t), -1.0, 1.0);
     rotation += r * r;

@@ -57,15 +57,15 @@ namespace omnipolar {
 inline constexpr int kRigModelParameters = 6;
 // The fitted parameters' names, in the order of RigModelFit::covariance.
 inline const std::array<std::string, kRigModelParameters> kRigModelParameterNames = {
-    "viewpoint_offset_mm",      "camera_rotation_radial", "camera_rotation_tangential",
-    "camera_rotation_axial",    "rail_azimuth",           "rail_tilt"};
+    "viewpoint_offset_mm",   "camera_rotation_radial", "camera_rotation_tangential",
+    "camera_rotation_axial", "rail_azimuth",           "rail_tilt"};
 
 // One pair of frames: the rig's readings at both and the camera motion the pipeline measured.
 struct RigMotionPair {
   double rail_a_mm = 0.0, turntable_a_rad = 0.0;
   double rail_b_mm = 0.0, turntable_b_rad = 0.0;
   Eigen::Matrix3d R = Eigen::Matrix3d::Identity();  // X_b = R (X_a - t), a rotation
-  Eigen::Vector3d t = Eigen::Vector3d::UnitX();      // unit: the direction of b's centre in a
+  Eigen::Vector3d t = Eigen::Vector3d::UnitX();     // unit: the direction of b's centre in a
   // Covariance (rad^2) of the rotation error omega, R_measured = exp([omega]x) R_true.
   Eigen::Matrix3d rotation_covariance = Eigen::Matrix3d::Identity() * 1e-6;
   double sigma_translation_rad = 1e-2;  // RMS angle of t's error (both tangent directions)
@@ -99,15 +99,15 @@ struct RigModelFit {
   std::string message;
 
   double viewpoint_offset_mm = 0.0;
-  Eigen::Vector3d viewpoint_mm = Eigen::Vector3d::Zero();            // F0, base frame
-  Eigen::Matrix3d camera_rotation = Eigen::Matrix3d::Identity();     // Rc, camera -> base
-  Eigen::Vector3d rail_direction = Eigen::Vector3d::UnitX();         // d, unit, base frame
+  Eigen::Vector3d viewpoint_mm = Eigen::Vector3d::Zero();         // F0, base frame
+  Eigen::Matrix3d camera_rotation = Eigen::Matrix3d::Identity();  // Rc, camera -> base
+  Eigen::Vector3d rail_direction = Eigen::Vector3d::UnitX();      // d, unit, base frame
   Eigen::Matrix<double, kRigModelParameters, kRigModelParameters> covariance =
       Eigen::Matrix<double, kRigModelParameters, kRigModelParameters>::Zero();
   Eigen::Matrix<double, kRigModelParameters, 1> sigma =
       Eigen::Matrix<double, kRigModelParameters, 1>::Zero();  // sqrt of the diagonal
-  double variance_factor = 1.0;  // how much the pairs' covariances were scaled (>0)
-  double rms_rotation_residual_deg = 0.0;     // measured vs fitted rig, over the pairs
+  double variance_factor = 1.0;            // how much the pairs' covariances were scaled (>0)
+  double rms_rotation_residual_deg = 0.0;  // measured vs fitted rig, over the pairs
   double rms_translation_residual_deg = 0.0;
   int num_pairs = 0;
   int iterations = 0;

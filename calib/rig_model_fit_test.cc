@@ -68,8 +68,8 @@ std::vector<RigMotionPair> GridPairs(const TrueRig& rig, bool move_rail = true,
       for (const auto& [di, dj] : {std::pair{1, 0}, {0, 1}, {1, 1}, {1, -1}}) {
         if (i + di >= rails || j + dj < 0 || j + dj >= turns) continue;
         if (di == 0 && !with_turns_alone) continue;
-        pairs.push_back(rig.Pair(50.0 * i, 15.0 * j * kDeg, 50.0 * (i + di),
-                                 15.0 * (j + dj) * kDeg));
+        pairs.push_back(
+            rig.Pair(50.0 * i, 15.0 * j * kDeg, 50.0 * (i + di), 15.0 * (j + dj) * kDeg));
       }
     }
   }
@@ -180,8 +180,7 @@ std::vector<std::string> Sorted(std::vector<std::string> names) {
 TEST(RigModelFit, ATurntableOnlySweepNamesTheScaleAndTheRail) {
   const RigModelFit fit = FitRigModel(GridPairs(TrueRig(), false, true), GaugeOf(TrueRig()));
   EXPECT_FALSE(fit.determined);
-  EXPECT_EQ(Sorted(fit.undetermined),
-            Sorted({"viewpoint_offset_mm", "rail_azimuth", "rail_tilt"}));
+  EXPECT_EQ(Sorted(fit.undetermined), Sorted({"viewpoint_offset_mm", "rail_azimuth", "rail_tilt"}));
   EXPECT_NE(fit.message.find("rail never moved"), std::string::npos) << fit.message;
 }
 

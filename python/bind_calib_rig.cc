@@ -88,9 +88,9 @@ nb::dict FitRigModelPy(nb::handle readings, nb::handle R, nb::handle t,
 void BindCalibRig(nb::module_& calib) {
   calib.attr("RIG_MODEL_PARAMETERS") =
       std::vector<std::string>(kRigModelParameterNames.begin(), kRigModelParameterNames.end());
-  calib.def("fit_rig_model", &FitRigModelPy, "readings"_a, "R"_a, "t"_a,
-            "rotation_covariance"_a, "sigma_translation_rad"_a, "turntable_axis"_a,
-            "turntable_point_mm"_a, "viewpoint_direction"_a, "viewpoint_height_mm"_a,
+  calib.def("fit_rig_model", &FitRigModelPy, "readings"_a, "R"_a, "t"_a, "rotation_covariance"_a,
+            "sigma_translation_rad"_a, "turntable_axis"_a, "turntable_point_mm"_a,
+            "viewpoint_direction"_a, "viewpoint_height_mm"_a,
             "huber_scale"_a = RigModelFitOptions().huber_scale,
             "The rig model of a rail + turntable bench from the pairs' motions (hand-eye, "
             "calib/rig_model_fit.h). readings (N, 4): rail_a_mm, turntable_a_rad, rail_b_mm, "
