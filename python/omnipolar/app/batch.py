@@ -22,9 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
+from omnipolar.app.batch_store import TABLE
 from omnipolar.app.rig_model_option import add_rig_model_argument, rig_model_from
 
-TABLE = "pairs.sqlite"
 # One core per worker: OpenCV's pool would otherwise spread each worker over every core, and
 # N workers on N cores would fight for them (docs/design.md §4).
 WORKER_ENV = {"OPENCV_FOR_THREADS_NUM": "1", "OMP_NUM_THREADS": "1"}
@@ -262,9 +262,15 @@ def register(commands: argparse._SubParsersAction) -> None:
             send_frames=args.send_frames,
             quiet=args.quiet,
         )
+        rate = (
+            f" in {summary['compute_s']:.1f} s ({summary['computed'] / summary['compute_s']:.2f} "
+            "pairs/s)"
+            if summary["computed"]
+            else ""
+        )
         print(
             f"omnipolar batch: {summary['pairs']} pairs, {summary['already_done']} done before, "
-            f"{summary['computed']} now ({summary['failed']} refused by the pipeline); "
+            f"{summary['computed']} now{rate} ({summary['failed']} refused by the pipeline); "
             f"{Path(args.folder) / TABLE}, {summary['report']}",
             file=sys.stderr if args.quiet else sys.stdout,
         )

@@ -29,8 +29,7 @@ def write_report(folder: Path, sweep) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from omnipolar.app.batch import TABLE
-    from omnipolar.app.batch_store import read_pairs
+    from omnipolar.app.batch_store import TABLE, read_pairs
 
     rows = read_pairs(folder / TABLE)
     ok = [r for r in rows if r["status"] == "ok"]

@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+TABLE = "pairs.sqlite"  # the file, in the sweep's folder
+
 COLUMNS = {
     "a": "INTEGER NOT NULL",
     "b": "INTEGER NOT NULL",

@@ -28,8 +28,7 @@ MIN_INLIERS = 30  # pairs with fewer inliers give motions too loose to help
 
 def fit_from_batch(folder: Path, prior_path: Path | None = None, min_inliers: int = MIN_INLIERS):
     """(fit, prior RigModel, rail joint, turntable joint, pairs used) for a batch folder."""
-    from omnipolar.app.batch import TABLE
-    from omnipolar.app.batch_store import read_pairs
+    from omnipolar.app.batch_store import TABLE, read_pairs
     from omnipolar.app.sweep_files import read_sweep
     from omnipolar.calib import fit_rig_model
 
