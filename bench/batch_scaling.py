@@ -65,10 +65,18 @@ def serial_in_child(folder: Path, env: dict) -> dict:
 
 
 def batch(folder: Path, **how) -> dict:
+    from omnipolar.app.batch_store import read_pairs
+
     (folder / TABLE).unlink(missing_ok=True)
     for extra in ("-wal", "-shm"):
         Path(str(folder / TABLE) + extra).unlink(missing_ok=True)
-    return run_batch(folder, "neighbours", quiet=True, report=False, **how)
+    load = os.getloadavg()[0]
+    summary = run_batch(folder, "neighbours", quiet=True, report=False, **how)
+    timings = [r["timings_ms"] for r in read_pairs(folder / TABLE) if r["status"] == "ok"]
+    summary["worker_wall_ms"] = statistics.median(t["total"] + t["read"] for t in timings)
+    summary["worker_cpu_ms"] = statistics.median(t["cpu"] for t in timings)
+    summary["load"] = load
+    return summary
 
 
 def noop(payload: bytes) -> bytes:

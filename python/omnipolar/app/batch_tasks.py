@@ -43,7 +43,7 @@ def pair_task(task: dict) -> dict:
     from omnipolar import pipeline
     from omnipolar.app.camera_payload import camera_from_payload
 
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.thread_time()
     image_a = read_frame(task["frame_a"])
     image_b = read_frame(task["frame_b"])
     read_ms = (time.perf_counter() - start) * 1e3
@@ -59,6 +59,8 @@ def pair_task(task: dict) -> dict:
     except pipeline.PairError as error:
         answer.update(status="failed", error=str(error), timings_ms={"read": read_ms})
         return answer
+    # This thread's CPU time (a worker's OpenCV pool is one thread: all of the pair's work).
+    cpu_ms = (time.thread_time() - cpu_start) * 1e3
     inliers = result.inliers
     answer.update(
         status="ok",
@@ -73,6 +75,6 @@ def pair_task(task: dict) -> dict:
         num_inliers=result.num_inliers,
         median_residual_px=result.median_residual_px,
         residuals_px=result.residuals_px[inliers].astype("<f4").tobytes(),
-        timings_ms={"read": read_ms, **result.timings_ms},
+        timings_ms={"read": read_ms, **result.timings_ms, "cpu": cpu_ms},
     )
     return answer
