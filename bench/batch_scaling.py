@@ -212,12 +212,16 @@ def main() -> None:
         print("\nwhere the time goes (median per pair, serial loop in this process):")
         for stage, ms in stages.items():
             print(f"  {stage:<10} {ms:8.1f} ms")
+        print("  per configuration: the client's wall time per pair and its SQLite writes; on the")
+        print("  worker, a pair's wall time (read + pipeline) beside its CPU time (the gap is")
+        print("  waiting for a core); the load average when the run started:")
         for name, summary in runs.items():
             per_pair_ms = summary["compute_s"] / summary["computed"] * 1e3
             write_ms = summary["write_s"] / summary["computed"] * 1e3
             print(
-                f"  {name}: {per_pair_ms:.1f} ms of wall per pair, of which SQLite writes "
-                f"{write_ms:.2f} ms; cluster start {summary['startup_s']:.1f} s"
+                f"  {name:<28} client {per_pair_ms:6.1f} ms/pair (writes {write_ms:.2f} ms), "
+                f"worker {summary['worker_wall_ms']:6.1f} ms wall / {summary['worker_cpu_ms']:6.1f}"
+                f" ms CPU, load {summary['load']:.1f}, start {summary['startup_s']:.1f} s"
             )
         tasks = sweep_tasks(folder)
         task_bytes = statistics.median(len(pickle.dumps(t)) for t in tasks)

@@ -206,7 +206,7 @@ class _dask_client:
                 processes=True,
                 host="127.0.0.1",
                 dashboard_address=None,
-                silence_logs=logging.ERROR,  # not the nanny's notes on slow shutdowns
+                silence_logs=logging.CRITICAL,  # not the workers' notes on a slow shutdown
                 env=WORKER_ENV,
             )
             self.client = Client(self.cluster)
