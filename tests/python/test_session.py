@@ -49,6 +49,8 @@ def test_the_session_writes_a_report_consistent_with_the_rig(tmp_path):
     assert report["rotation_error_deg"] < 0.3
     assert report["translation_error_deg"] < 1.0
     assert report["inliers"] >= 100 and report["matches"] >= report["inliers"]
+    # Both positions rest on the emulated rig's homing, and the report says so.
+    assert [s["method"] for s in report["position_statements"]] == ["home", "home"]
     E = np.array(report["E"])
     assert np.linalg.norm(E) == pytest.approx(1.0, abs=1e-9)
     for name in report["frames"] + ["report.html", "fig8.png", "fig9.png", "residuals.png"]:

@@ -44,6 +44,7 @@ def test_a_sweep_records_each_pose_once_with_the_rig_position_and_the_time(tmp_p
             assert meta[f"target_{axis}"] == value
             assert meta[f"rig_{axis}"] == pytest.approx(value, abs=1e-3)  # GRBL's 3 decimals
         assert meta["time_unix_s"] > 1.6e9 and meta["time_utc"].endswith("Z")
+        assert meta["position_method"] == "home"  # what the reported position rests on
     times = [m["time_unix_s"] for m in metas]
     assert times == sorted(times)
     # Still the recording format: replay:// plays the frames back, 512 px Mono8.

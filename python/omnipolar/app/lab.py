@@ -84,6 +84,9 @@ class Shot:
     sequence: int = 0
     meta: dict = field(default_factory=dict)
     frame: object = None  # the capture.Frame itself, for capture.save_frame
+    # How the position was established (homing or a position statement: its values and time);
+    # every report that uses the position carries it (docs/design.md §8).
+    position_statement: dict | None = None
 
 
 class Lab:
@@ -142,6 +145,11 @@ class Lab:
         with self._motion_lock:
             return self._rig.set_position(**axes)
 
+    def position_statement(self) -> dict | None:
+        """How the rig's position was established (``GrblRig.position_statement``), or None."""
+        statement = self._rig.position_statement
+        return statement.as_dict() if statement is not None else None
+
     def move(self, **targets: float) -> dict[str, float]:
         """Move to absolute axis values (e.g. rail_mm=150, turntable_deg=15); blocks until idle
         and returns the position the rig reports."""
@@ -179,6 +187,7 @@ class Lab:
                 timestamp_ns=frame.timestamp_ns,
                 sequence=frame.sequence,
                 frame=frame,
+                position_statement=self.position_statement(),
             )
 
     def live_frame(self, timeout_ms: int = 1000) -> np.ndarray:
@@ -197,6 +206,7 @@ class Lab:
                 "rig_state": state.value,
                 "position_known": self._rig.position_known,
                 "position": self._rig.position() if self._rig.position_known else None,
+                "position_statement": self.position_statement(),
                 "camera_stats": dict(self._device.stats()) if self._device else None,
             }
 

@@ -111,6 +111,7 @@ def build_report(
             "rig_t": (rig_t / baseline_mm).tolist() if baseline_mm > 0 else rig_t.tolist(),
             "rig_baseline_mm": baseline_mm,
             "rig_positions": [shot_a.position, shot_b.position],
+            "position_statements": [shot_a.position_statement, shot_b.position_statement],
             "rotation_error_deg": rotation_error_deg(result.R, rig_R),
             "translation_error_deg": angle_deg(result.t, rig_t) if baseline_mm > 0 else None,
             "inliers": result.num_inliers,

@@ -150,6 +150,22 @@ def _number(value, digits: int = 3) -> str:
     return f"{value:.{digits}f}"
 
 
+def _position_basis(statements: list) -> str:
+    """What the rig's positions rest on: its homing, or a position statement (values, time)."""
+    said = []
+    for statement in statements:
+        if statement is None:
+            text = "nothing stated (an unchecked position)"
+        elif statement["method"] == "home":
+            text = f"homing at {statement.get('time_utc') or 'an unknown time'}"
+        else:
+            values = ", ".join(f"{k} = {v:g}" for k, v in (statement.get("values") or {}).items())
+            text = f"the statement {values} at {statement.get('time_utc') or 'an unknown time'}"
+        if text not in said:
+            said.append(text)
+    return "; ".join(said) or "nothing stated"
+
+
 def _page(report: dict) -> str:
     timings = "".join(
         f"<tr><td>{html.escape(k)}</td><td>{v:.1f} ms</td></tr>"
@@ -160,6 +176,7 @@ def _page(report: dict) -> str:
         html.escape(", ".join(f"{k} = {v:g}" for k, v in p.items()))
         for p in report["rig_positions"]
     )
+    basis = html.escape(_position_basis(report.get("position_statements") or []))
     return f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>omnipolar session</title>
 <style>body{{font-family:sans-serif;max-width:1320px;margin:1em auto;}}
@@ -168,7 +185,7 @@ td,th{{text-align:left;padding:.1em .6em;}}</style></head><body>
 <h1>Two-view session</h1>
 <p>Camera <code>{html.escape(report["camera_uri"])}</code>, rig
 <code>{html.escape(report["rig_url"])}</code>: {positions}
-(baseline {report["rig_baseline_mm"]:.1f} mm).</p>
+(baseline {report["rig_baseline_mm"]:.1f} mm). Positions rest on {basis}.</p>
 <table>
 <tr><th>matches</th><td>{report["matches"]}</td></tr>
 <tr><th>inliers</th><td>{report["inliers"]}</td></tr>

@@ -23,6 +23,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from omnipolar import files
 from omnipolar.app.sweep_plan import Pose
 from omnipolar.rig.model import RigModel
 
@@ -110,7 +111,7 @@ def open_sweep(
             "camera": camera,
             "devices": devices,
         }
-        write_atomically(folder / MANIFEST, json.dumps(manifest, indent=1) + "\n")
+        files.write_atomic(folder / MANIFEST, (json.dumps(manifest, indent=1) + "\n").encode())
     shutil.rmtree(folder / STAGING, ignore_errors=True)
     return wanted
 
@@ -138,7 +139,7 @@ def read_sweep(folder: Path) -> Sweep:
 
 
 def write_recording_description(folder: Path, description: dict) -> None:
-    write_atomically(folder / RECORDING, json.dumps(description, indent=1) + "\n")
+    files.write_atomic(folder / RECORDING, (json.dumps(description, indent=1) + "\n").encode())
 
 
 def commit_frame(sweep: Sweep, pose: Pose, shot) -> RecordedFrame:
@@ -158,15 +159,16 @@ def commit_frame(sweep: Sweep, pose: Pose, shot) -> RecordedFrame:
             **({"grid_rail": pose.grid[0], "grid_turntable": pose.grid[1]} if pose.grid else {}),
             **{f"target_{axis}": float(value) for axis, value in pose.target.items()},
             **{f"rig_{axis}": float(value) for axis, value in shot.position.items()},
+            **_statement_fields(shot.position_statement),
             "time_unix_s": now,
             "time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(now)),
         }
     )
     png = sweep.folder / f"{stem}.png"
-    _fsync_file(staging / f"{stem}.png")
-    os.replace(staging / f"{stem}.png", png)
-    # The sidecar last: its presence is what marks the frame as recorded.
-    write_atomically(sweep.folder / f"{stem}.json", json.dumps(meta) + "\n")
+    os.replace(staging / f"{stem}.png", png)  # save_frame fsynced it
+    # The sidecar last: its presence is what marks the frame as recorded (and the folder's fsync
+    # after it makes the image's rename durable too).
+    files.write_atomic(sweep.folder / f"{stem}.json", (json.dumps(meta) + "\n").encode())
     (staging / f"{stem}.json").unlink()
     return RecordedFrame(
         index=pose.index,
@@ -178,15 +180,16 @@ def commit_frame(sweep: Sweep, pose: Pose, shot) -> RecordedFrame:
     )
 
 
-def write_atomically(path: Path, text: str) -> None:
-    """Write to a temporary name, fsync, rename, fsync the folder: whole or absent."""
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", encoding="utf-8") as out:
-        out.write(text)
-        out.flush()
-        os.fsync(out.fileno())
-    os.replace(tmp, path)
-    _fsync_folder(path.parent)
+def _statement_fields(statement: dict | None) -> dict:
+    """How the position was established, as flat sidecar keys (replay:// reads flat objects)."""
+    if statement is None:
+        return {}
+    fields = {"position_method": statement["method"]}
+    if statement.get("time_unix_s") is not None:
+        fields["position_stated_unix_s"] = statement["time_unix_s"]
+    for axis, value in (statement.get("values") or {}).items():
+        fields[f"position_stated_{axis}"] = float(value)
+    return fields
 
 
 def _stem(index: int) -> str:
@@ -201,16 +204,3 @@ def _read_json(path: Path) -> dict:
     if not isinstance(data, dict):
         raise ValueError(f"{path} must hold a JSON object")
     return data
-
-
-def _fsync_file(path: Path) -> None:
-    with open(path, "rb") as handle:
-        os.fsync(handle.fileno())
-
-
-def _fsync_folder(folder: Path) -> None:
-    fd = os.open(folder, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
