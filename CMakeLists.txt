@@ -29,6 +29,9 @@ find_package(Threads REQUIRED)
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d)
 find_package(Ceres 2.1 REQUIRED)
 find_package(PkgConfig REQUIRED)
+# Header-only, read by one source of the sim (capture/sim/sim_truth.cc: camera records) and not
+# part of any installed header, so the exported targets do not depend on it.
+find_package(nlohmann_json 3 REQUIRED)
 
 # Hardware backends: each is ON when its library is found; a missing library turns it off with
 # a message, never a broken build.

@@ -97,6 +97,13 @@ std::optional<RayEdge> EdgeAlongRay(const cv::Mat& gray, const Eigen::Vector2d& 
         break;
       }
     }
+  } else if (options.pick == EdgePick::kInnermost) {
+    for (int i = 1; i + 1 < m; ++i) {
+      if (g[i] > floor_strength && g[i] >= g[i - 1] && g[i] > g[i + 1]) {
+        best = i;
+        break;
+      }
+    }
   } else {
     const float threshold =
         std::max(floor_strength, static_cast<float>(options.relative_strength) * strongest);

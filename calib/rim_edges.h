@@ -14,6 +14,8 @@ namespace omnipolar {
 enum class EdgePick {
   kOutermost,  // the outermost edge at least `relative_strength` of the ray's strongest
   kStrongest,  // the strongest edge in the window
+  kInnermost,  // the innermost edge above `min_strength` (the camera's reflection: from its
+               // flat dark inside, the first edge out is its own)
 };
 
 struct RayEdgeOptions {

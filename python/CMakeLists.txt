@@ -14,7 +14,8 @@ nanobind_add_module(_core NB_STATIC
   bind_refine.cc
   bind_calib_rim.cc
   bind_calib_model.cc
-  bind_calib_detect.cc)
+  bind_calib_detect.cc
+  bind_calib_align.cc)
 target_link_libraries(_core PRIVATE omnipolar::geometry omnipolar::capture)
 foreach(module pipeline calib)
   if(TARGET omnipolar::${module})

@@ -12,6 +12,7 @@
 #include "arrays.h"
 #include "capture/backends.h"
 #include "capture/replay/frame_files.h"
+#include "capture/sim/scene.h"
 #include "capture/sim/sim_backend.h"
 
 namespace omnipolar::python {
@@ -199,6 +200,43 @@ class Device {
     return nb::make_tuple(MatrixToNumpy(R), ToNumpy(t, {3}));
   }
 
+  // What a sim frame was made by: its pose and the true camera (sim_truth.h), for tests that
+  // compare an estimate with the truth; None when the frame is no longer known.
+  nb::object FrameMeta(std::uint64_t sequence) {
+    auto* sim = dynamic_cast<capture::SimBackend*>(&backend());
+    if (!sim) throw std::invalid_argument("frame_meta is for sim:// cameras only");
+    Eigen::Matrix3d R;
+    Eigen::Vector3d t;
+    if (!sim->FramePose(sequence, &R, &t)) return nb::none();
+    const capture::SimOptions& o = sim->options();
+    const capture::SimTruth& truth = o.truth;
+    const Camera& camera = capture::TrueBaseCamera(truth, *o.camera);
+    nb::dict meta;
+    meta["R"] = MatrixToNumpy(R);
+    meta["t"] = ToNumpy(t, {3});
+    meta["exact"] = truth.exact();
+    meta["offset_mm"] = ToNumpy(truth.offset_mm, {3});
+    meta["tilt_deg"] = ToNumpy(Eigen::Vector2d(truth.tilt_rad * (180.0 / M_PI)), {2});
+    meta["distortion"] =
+        ToNumpy(std::vector<double>(truth.distortion.begin(), truth.distortion.end()), {4});
+    meta["camera_radius_mm"] =
+        truth.camera_radius_mm > 0.0
+            ? truth.camera_radius_mm
+            : (camera.model() == ModelId::kHyperbolic || camera.model() == ModelId::kElliptic
+                   ? capture::DefaultCameraRadiusMm(camera)
+                   : 0.0);
+    meta["camera_file"] = truth.camera_file;
+    nb::dict cam;
+    cam["model"] = std::string(camera.model_name());
+    cam["params"] = camera.mirror_params();
+    cam["K"] = MatrixToNumpy(camera.K());
+    cam["Rc"] = MatrixToNumpy(camera.Rc());
+    cam["rim_radius_mm"] =
+        camera.rim_radius() < kNoRim ? nb::cast(camera.rim_radius()) : nb::none();
+    meta["camera"] = cam;
+    return meta;
+  }
+
   void Close() {
     if (!backend_) return;
     Status s;
@@ -309,6 +347,10 @@ void BindCapture(nb::module_& parent) {
       .def("frame_pose", &Device::FramePose, "sequence"_a,
            "sim:// only: (R, t) the frame with this sequence number was rendered at, or None "
            "when it is older than the last 256 frames.")
+      .def("frame_meta", &Device::FrameMeta, "sequence"_a,
+           "sim:// only: what the frame was made by, a dict: R, t (its pose), exact, offset_mm, "
+           "tilt_deg, distortion, camera_radius_mm, camera_file and camera (the true camera: "
+           "model, params, K, Rc, rim_radius_mm); None when older than the last 256 frames.")
       .def_prop_ro("uri", [](Device& d) { return d.backend().uri(); })
       .def_prop_ro("backend", [](Device& d) { return d.backend().backend_name(); })
       .def_prop_ro("model", [](Device& d) { return d.backend().model(); })
@@ -353,6 +395,34 @@ void BindCapture(nb::module_& parent) {
         return out;
       },
       "The compiled backends: [(scheme, description), ...].");
+
+  m.def(
+      "sim_boards",
+      [](const std::string& kind) {
+        if (kind != "room" && kind != "corridor") {
+          throw std::invalid_argument("scene must be 'room' or 'corridor', got '" + kind + "'");
+        }
+        const capture::Scene scene(
+            kind == "room" ? capture::SceneKind::kRoom : capture::SceneKind::kCorridor, 0);
+        nb::list out;
+        for (const capture::Checkerboard& b : scene.boards()) {
+          const Eigen::Vector3d origin = scene.BoardCorner(b, 0, 0);
+          nb::dict board;
+          board["face"] = static_cast<int>(b.face);
+          board["origin_mm"] = ToNumpy(origin, {3});
+          board["axis_a"] =
+              ToNumpy(Eigen::Vector3d(scene.BoardCorner(b, 1, 0) - origin) / b.square_mm, {3});
+          board["axis_b"] =
+              ToNumpy(Eigen::Vector3d(scene.BoardCorner(b, 0, 1) - origin) / b.square_mm, {3});
+          board["squares"] = nb::make_tuple(b.squares_a, b.squares_b);
+          board["square_mm"] = b.square_mm;
+          out.append(board);
+        }
+        return out;
+      },
+      "scene"_a = "room",
+      "The sim's checkerboards (capture/sim/scene.h), world frame: face, origin_mm (the corner "
+      "of smallest (a, b)), axis_a and axis_b (unit), squares (along a, along b), square_mm.");
 
   m.def(
       "save_frame",

@@ -9,6 +9,7 @@ void BindRefine(nanobind::module_& m);
 void BindCalibRim(nanobind::module_& calib);
 void BindCalibModel(nanobind::module_& calib);
 void BindCalibDetect(nanobind::module_& calib);
+void BindCalibAlign(nanobind::module_& calib);
 }  // namespace omnipolar::python
 
 NB_MODULE(_core, m) {
@@ -22,4 +23,5 @@ NB_MODULE(_core, m) {
   omnipolar::python::BindCalibRim(calib);
   omnipolar::python::BindCalibModel(calib);
   omnipolar::python::BindCalibDetect(calib);
+  omnipolar::python::BindCalibAlign(calib);
 }

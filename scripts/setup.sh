@@ -8,7 +8,7 @@ cd "$repo"
 apt_packages=(
   build-essential cmake ninja-build pkg-config git
   python3 python3-venv python3-dev
-  libeigen3-dev libgtest-dev libopencv-dev libceres-dev
+  libeigen3-dev libgtest-dev libopencv-dev libceres-dev nlohmann-json3-dev
   libaravis-dev aravis-tools libusb-1.0-0-dev libglib2.0-dev
   libv4l-dev libcamera-dev
   iproute2 util-linux

@@ -217,7 +217,7 @@ def build_router(ctx) -> APIRouter:
                 "px": float(np.hypot(du, dv)),
                 "radius_px": fit["radius"] - model_rim["radius"],
             }
-        aligned, align_note = calibration_view.alignment(image, camera)
+        aligned, align_note = calibration_view.alignment(image, camera, lab=ctx.devices.lab)
         return {
             "calibration": calibration,
             "image_size_px": [image.shape[1], image.shape[0]],

@@ -1,13 +1,22 @@
 """What the calibration page shows: the pattern of Fig. 7 computed from the calibration in use
 (the mirror rim, circles of equal elevation, radial lines of equal azimuth, projected through
-the camera model), the rim fitted to the live frame by omnipolar.calib when it has
-``fit_rim``, and the numbers an assembler acts on. Alignment (camera-to-mirror misplacement)
-comes from ``calib.align`` when the calib package provides it; otherwise the page shows only
-what the rim fit alone tells: how far the fitted rim centre is from the model's."""
+the camera model), the rim fitted to the live frame, and the alignment an assembler acts on:
+the camera's misplacement against its mirror, estimated by omnipolar.calib.align_to_target
+from the rim, the camera's own reflection and the alignment target, with the same numbers and
+advice as ``omnipolar align``.
+
+The target: for the lab's sim camera its room's boards, placed in the camera's frame by the
+pose the rig reports (the sim's world is the rig's base frame); for another camera the lab's
+target file when the service was given one (``target``), else none (the rim and the
+reflection alone, which say so). A frame the alignment cannot read (no rim in it) is a note on
+the page with the reason; any other failure is an error of the request, never a silence.
+"""
 
 from __future__ import annotations
 
 import numpy as np
+
+from omnipolar import calib
 
 from .jsonable import jsonable, polyline_json
 
@@ -60,54 +69,70 @@ def model_rim_circle(camera) -> dict | None:
 
 
 def fitted_rim(image: np.ndarray) -> tuple[dict | None, str | None]:
-    """(fit, reason): the rim fitted by calib.fit_rim, or None and why not. calib is optional
-    and still growing: any failure of it is a note on the page, never a failed request."""
-    fit_rim = _calib_function("fit_rim")
-    if isinstance(fit_rim, str):
-        return None, fit_rim
+    """(fit, reason): the rim fitted by calib.fit_rim, or None and why not (fit_rim's
+    ValueError: no rim in the frame)."""
     try:
-        rim = fit_rim(image)
-    except Exception as error:  # noqa: BLE001 (see the docstring)
-        return None, f"no rim fit: {type(error).__name__}: {error}"
+        rim = calib.fit_rim(image)
+    except ValueError as error:
+        return None, f"no rim fit: {error}"
     return jsonable(
         {
             "center": np.asarray(rim.center, dtype=float),
             "radius": float(rim.radius),
             "center_sigma": np.asarray(rim.center_sigma, dtype=float),
             "radius_sigma": float(rim.radius_sigma),
-            "points": len(getattr(rim, "points", ())),
+            "points": len(rim.points),
         }
     ), None
 
 
-def alignment(image: np.ndarray, camera) -> tuple[dict | None, str | None]:
-    """calib.align's estimate of the camera's misplacement against the mirror from the rim of
-    ``image``, in an assembler's units (mm, degrees, advice), if calib has it."""
-    align = _calib_function("align")
-    if isinstance(align, str):
-        return None, align
+def alignment_target(lab, target=None):
+    """(target, pose) for the lab's frames: the service's target file, in the camera's mirror
+    frame; else for a sim camera its room's boards, in the sim's world (the rig's base frame),
+    placed by the pose the rig reports; else (None, None)."""
+    if target is not None:
+        return target, None
+    if lab is None or not lab.simulated_camera:
+        return None, None
+    status = lab.status()
+    if not status["position_known"]:
+        return None, None
+    R_base_from_camera, viewpoint = lab.model.camera_pose(status["position"])
+    return calib.sim_target(_sim_scene(lab.camera_uri)), (R_base_from_camera.T, viewpoint)
+
+
+def _sim_scene(uri: str) -> str:
+    query = uri.partition("?")[2]
+    for item in query.split("&"):
+        key, _, value = item.partition("=")
+        if key == "scene":
+            return value
+    return "room"
+
+
+def alignment(
+    image: np.ndarray, camera, *, lab=None, target=None
+) -> tuple[dict | None, str | None]:
+    """calib.align_to_target's estimate of the camera's misplacement against the mirror in
+    ``image``, in an assembler's units (mm, degrees, advice): (answer, None), or (None, why)
+    when the frame cannot be read (ValueError: no rim, a camera the model refuses)."""
+    chosen, pose = alignment_target(lab, target)
     try:
-        report = align(camera, image)
-        answer = {
-            "offset_mm": report.offset_mm,
-            "offset_sigma_mm": report.offset_sigma_mm,
-            "tilt_deg": report.tilt_deg,
-            "tilt_sigma_deg": report.tilt_sigma_deg,
-            "advice": list(report.advice),
+        report = calib.align_to_target(camera, image, chosen, pose=pose)
+    except ValueError as error:
+        return None, f"alignment failed: {error}"
+    answer = report.to_json()
+    answer.update(
+        {
+            "notes": list(report.notes),
+            "boards_found": list(report.boards_found),
+            "target_points": report.target_points,
             "rim_rms_px": report.rim_rms_px,
-            "usable": bool(report.usable),
-            "message": report.message,
+            "disc_rms_px": report.disc_rms_px,
+            "target_rms_px": report.target_rms_px,
+            "camera_radius_mm": report.camera_radius_mm,
+            "usable": report.usable,
+            "time_s": report.time_s,
         }
-    except Exception as error:  # noqa: BLE001 (optional, see fitted_rim)
-        return None, f"alignment failed: {type(error).__name__}: {error}"
+    )
     return jsonable(answer), None
-
-
-def _calib_function(name: str):
-    """omnipolar.calib's ``name``, or a string saying why there is none."""
-    try:
-        from omnipolar import calib
-    except ImportError as error:
-        return f"omnipolar.calib is not installed ({error})"
-    function = getattr(calib, name, None)
-    return function if function is not None else f"omnipolar.calib has no {name} yet"

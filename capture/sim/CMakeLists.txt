@@ -2,8 +2,13 @@
 # does not depend on the backend; sim_backend wraps it in the capture state machine.
 omnipolar_add_library(capture_sim
   SOURCES scene.cc scene_renderer.cc sim_backend.cc worker_pool.cc
+          sim_truth.cc mirror_optics.cc noncentral_renderer.cc sensor_noise.cc
   HEADERS scene.h scene_renderer.h sim_backend.h worker_pool.h
+          sim_truth.h mirror_optics.h noncentral_renderer.h sensor_noise.h
   DEPS omnipolar::capture_core omnipolar::geometry Threads::Threads)
+# The camera record's JSON (sim://?camera=FILE) is read in this one file only.
+set_source_files_properties(sim_truth.cc PROPERTIES INCLUDE_DIRECTORIES
+  "$<TARGET_PROPERTY:nlohmann_json::nlohmann_json,INTERFACE_INCLUDE_DIRECTORIES>")
 # The pixel kernel only vectorises when GCC may evaluate both arms of a select, a division
 # included (-fno-trapping-math: the renderer never reads the floating-point exception flags);
 # no contraction into FMA, so that its SSE2, AVX2 and AVX-512 builds give the same bytes. The
@@ -13,6 +18,7 @@ set_source_files_properties(scene_renderer.cc PROPERTIES
 
 omnipolar_add_test(capture_sim_test
   SOURCES scene_test.cc scene_renderer_test.cc sim_backend_test.cc worker_pool_test.cc
+          noncentral_renderer_test.cc sim_truth_test.cc
   DEPS omnipolar::capture_sim)
 
 # The renderer's frame rate beside OpenCV's cv::remap doing the same per-pixel lookup

@@ -16,6 +16,7 @@
 #include <thread>
 
 #include "capture/frame_queue.h"
+#include "capture/sim/noncentral_renderer.h"
 #include "capture/sim/scene.h"
 #include "capture/sim/scene_renderer.h"
 
@@ -126,7 +127,8 @@ struct SimBackend::Impl {
 
   // Open .. Close.
   std::shared_ptr<const Scene> scene;
-  std::unique_ptr<SceneRenderer> renderer;
+  std::unique_ptr<SceneRenderer> renderer;         // the exact truth: the central path
+  std::unique_ptr<NonCentralRenderer> noncentral;  // any other truth
   CaptureConfig config;
 
   // Streaming: the render thread and what it shares with the owner.
@@ -146,6 +148,14 @@ struct SimBackend::Impl {
   std::atomic<std::uint64_t> skipped_slots{0};  // paced slots missed while the machine stalled
 
   void RenderLoop();
+  void Render(const Eigen::Matrix3d& R, const Eigen::Vector3d& t, std::uint8_t* out,
+              std::size_t stride, std::uint64_t sequence, double brightness) {
+    if (noncentral) {
+      noncentral->Render(R, t, out, stride, sequence, brightness);
+    } else {
+      renderer->Render(R, t, out, stride, sequence, brightness);
+    }
+  }
   // Waits until the next frame is due and returns its sequence number; nullopt when asked to
   // stop. Paced, frame k's exposure ends at start + k * period (*timestamp_ns, CLOCK_MONOTONIC)
   // and the wait ends no earlier than that; otherwise *timestamp_ns is 0 (stamped when done).
@@ -188,7 +198,7 @@ std::optional<std::uint64_t> SimBackend::Impl::WaitForFrame(
 
 void SimBackend::Impl::RenderLoop() {
   const PixelFormat format = config.pixel_format;
-  const int width = renderer->width(), height = renderer->height();
+  const int width = options.width, height = options.height;
   const double exposure_us = config.exposure_us.value_or(kReferenceExposureUs);
   const double gain_db = config.gain_db.value_or(0.0);
   const double brightness = exposure_us / kReferenceExposureUs * std::pow(10.0, gain_db / 20.0);
@@ -219,12 +229,12 @@ void SimBackend::Impl::RenderLoop() {
       frame.buffer = buffers.Acquire(frame.size_bytes());
       frame.data = frame.buffer->data();
       if (format == PixelFormat::kRGB8) {
-        renderer->Render(R_now, t_now, grey.data(), width, sequence, brightness);
+        Render(R_now, t_now, grey.data(), width, sequence, brightness);
         for (std::size_t k = 0; k < grey.size(); ++k) {
           frame.data[3 * k] = frame.data[3 * k + 1] = frame.data[3 * k + 2] = grey[k];
         }
       } else {
-        renderer->Render(R_now, t_now, frame.data, frame.stride_bytes, sequence, brightness);
+        Render(R_now, t_now, frame.data, frame.stride_bytes, sequence, brightness);
       }
       // The end of the "exposure": its slot when paced, else when the image is complete.
       frame.timestamp_ns = due_ns != 0 ? due_ns : MonotonicNowNs();
@@ -304,16 +314,24 @@ Status SimBackend::OpenDevice() {
     std::lock_guard lock(impl_->pose_mutex);
     if (Status s = CheckPose(o.scene, impl_->R, impl_->t); !s.ok()) return s;
   }
+  if (Status s = CheckSimTruth(o.truth, *o.camera, o.width, o.height); !s.ok()) return s;
   try {
     impl_->scene = std::make_shared<const Scene>(KindOf(o.scene), o.seed);
     SceneRendererOptions render_options;
     render_options.threads = o.render_threads;
     render_options.noise_grey_levels = o.noise_grey_levels;
     render_options.noise_seed = o.seed;
-    impl_->renderer =
-        std::make_unique<SceneRenderer>(o.camera, o.width, o.height, impl_->scene, render_options);
+    if (o.truth.exact()) {
+      impl_->renderer = std::make_unique<SceneRenderer>(o.camera, o.width, o.height, impl_->scene,
+                                                        render_options);
+    } else {
+      impl_->noncentral =
+          std::make_unique<NonCentralRenderer>(TrueBaseCamera(o.truth, *o.camera), o.truth, o.width,
+                                               o.height, impl_->scene, render_options);
+    }
   } catch (const std::exception& e) {
     impl_->renderer.reset();
+    impl_->noncentral.reset();
     impl_->scene.reset();
     return Status(ErrorCode::kIoError, std::string("sim could not build its scene: ") + e.what());
   }
@@ -403,6 +421,7 @@ Status SimBackend::StopDevice() {
 
 void SimBackend::CloseDevice() {
   impl_->renderer.reset();
+  impl_->noncentral.reset();
   impl_->scene.reset();
 }
 
@@ -445,6 +464,8 @@ Result<SimOptions> SimOptionsFromUri(const DeviceUri& uri) {
   }
   SimOptions options;
   std::string unknown;
+  bool distortion_given = false;
+  RadTan camera_distortion{};
   for (const auto& [key, value] : uri.params) {
     if (key == "scene") {
       if (value == "room") {
@@ -471,13 +492,49 @@ Result<SimOptions> SimOptionsFromUri(const DeviceUri& uri) {
                       "sim:// parameter seed=" + value + ": expected an integer in [0, 2^64)");
       }
       options.seed = seed;
+    } else if (key == "offset_mm") {
+      Result<Eigen::VectorXd> v = ParseNumberList(key, value, 3);
+      if (!v.ok()) return v.status();
+      options.truth.offset_mm = v.value();
+    } else if (key == "tilt_deg") {
+      Result<Eigen::VectorXd> v = ParseNumberList(key, value, 2);
+      if (!v.ok()) return v.status();
+      options.truth.tilt_rad = v.value() * (M_PI / 180.0);
+    } else if (key == "distortion") {
+      Result<Eigen::VectorXd> v = ParseNumberList(key, value, 4);
+      if (!v.ok()) return v.status();
+      distortion_given = true;
+      for (int i = 0; i < 4; ++i) options.truth.distortion[i] = v.value()[i];
+    } else if (key == "camera") {
+      RadTan record_distortion{};
+      Eigen::Vector2i size;
+      Result<std::shared_ptr<const Camera>> camera =
+          ReadCameraRecord(value, &record_distortion, &size);
+      if (!camera.ok()) return camera.status();
+      options.truth.camera = camera.value();
+      options.truth.camera_file = value;
+      camera_distortion = record_distortion;
+      if (size.x() > 0) {
+        options.width = size.x();
+        options.height = size.y();
+      }
     } else {
       unknown += (unknown.empty() ? "" : ", ") + key;
     }
   }
   if (!unknown.empty()) {
     return Status(ErrorCode::kInvalidArgument,
-                  "unknown sim:// parameter(s): " + unknown + " (known: scene, noise, seed, fps)");
+                  "unknown sim:// parameter(s): " + unknown +
+                      " (known: scene, noise, seed, fps, offset_mm, tilt_deg, distortion, camera)");
+  }
+  // The record's lens is the true lens unless the URI names another; both is ambiguous.
+  if (!IsZero(camera_distortion)) {
+    if (distortion_given) {
+      return Status(ErrorCode::kInvalidArgument,
+                    "sim:// parameters distortion and camera=" + options.truth.camera_file +
+                        " both give the lens's distortion; give one");
+    }
+    options.truth.distortion = camera_distortion;
   }
   return options;
 }

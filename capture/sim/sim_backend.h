@@ -2,8 +2,10 @@
 // core, at a pose that can be changed while it streams. The default camera of the demo, the
 // service and the tests.
 //
-// URI parameters: sim://?scene=room|corridor&noise=<grey levels>&seed=<n>&fps=<hz>
-// (all optional; any other parameter, or a target after "sim://", is kInvalidArgument). The pose
+// URI parameters: sim://?scene=room|corridor&noise=<grey levels>&seed=<n>&fps=<hz>, and the
+// true camera when it differs from the believed one (sim_truth.h): offset_mm=dx,dy,dz,
+// tilt_deg=ax,ay, distortion=k1,k2,p1,p2, camera=FILE (a camera record). All optional; any
+// other parameter, a bad value, or a target after "sim://", is kInvalidArgument naming it. The pose
 // is the camera's in the world: X_camera = R (X_world - t), so t is the camera's centre (mm) in
 // the world frame, the convention of the rig's motions. The world (capture/sim/scene.h) has z up
 // and its origin 1.2 m above the floor; the default pose (R = I, t = 0) stands the camera there
@@ -25,6 +27,7 @@
 
 #include "capture/backend.h"
 #include "capture/backends.h"
+#include "capture/sim/sim_truth.h"
 #include "geometry/camera.h"
 
 namespace omnipolar::capture {
@@ -44,6 +47,9 @@ struct SimOptions {
   // idle live view does not keep both cores busy; sim://?fps=0 lifts it.
   double frame_rate_hz = 60.0;
   int render_threads = 2;  // threads rendering one frame; 0 = one per core
+  // The true camera: by default `camera` itself (rendered on the central path); otherwise its
+  // frames are rendered non-centrally (noncentral_renderer.h). Checked in Open().
+  SimTruth truth;
 };
 
 class SimBackend : public Backend {

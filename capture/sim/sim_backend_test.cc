@@ -208,8 +208,9 @@ TEST(SimBackend, FramesCarryTheirMetadataAndSequencesAccountForDrops) {
   const StreamStats stats = b->stats();
   EXPECT_EQ(stats.completed, 20u);
   // Every frame older than the last one read was either read or dropped (more may have been
-  // dropped after it, before Stop).
-  EXPECT_GE(stats.dropped, last_seq + 1 - 20) << "last sequence " << last_seq;
+  // dropped after it, before Stop), or its slot was missed while a loaded machine stalled the
+  // renderer (an underrun: the sequence number is skipped, as a paced camera's would be).
+  EXPECT_GE(stats.dropped + stats.underruns, last_seq + 1 - 20) << "last sequence " << last_seq;
 }
 
 // A paced stream keeps a fixed-rate camera's clock whatever the machine's load: frame k is
@@ -428,8 +429,10 @@ TEST(SimBackend, CountsFramesDroppedWhileTheReaderSleeps) {
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   const Frame f = NextFrame(*b);
   EXPECT_GT(f.sequence, 2u);
-  // Nothing was read before f: every older frame was dropped, and counted.
-  EXPECT_GE(b->stats().dropped, f.sequence);
+  // Nothing was read before f: every older frame was dropped, and counted (or its slot missed
+  // by a stalled renderer on a loaded machine: an underrun).
+  const StreamStats stats = b->stats();
+  EXPECT_GE(stats.dropped + stats.underruns, f.sequence);
 }
 
 TEST(SimBackend, RestartsItsSequenceAndReopensAfterClose) {

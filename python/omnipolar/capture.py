@@ -6,6 +6,11 @@
         frame = cam.next_frame(timeout_ms=1000)   # raises CaptureTimeout / DeviceLost
         frame.array, frame.timestamp_ns, frame.sequence, frame.complete
         cam.stats()
+        cam.frame_meta(frame.sequence)   # sim:// only: its pose and the true camera
+
+sim:// renders the believed camera exactly by default; offset_mm, tilt_deg, distortion and
+camera=FILE make the true camera differ from it (capture/sim/sim_truth.h), and frame_meta says
+what the frame was made by. sim_boards(scene) lists the sim's checkerboards (world frame).
 
 URIs: sim://, aravis://<id-or-ip>, v4l2:///dev/videoN, libcamera://<id>, replay://<folder>.
 """
@@ -20,6 +25,7 @@ from omnipolar._core.capture import (
     devices,
     open,
     save_frame,
+    sim_boards,
 )
 
 __all__ = [
@@ -32,4 +38,5 @@ __all__ = [
     "devices",
     "open",
     "save_frame",
+    "sim_boards",
 ]

@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from omnipolar.app import calibrate_cli, capture_cli, demo, session
+from omnipolar.app import align_cli, calibrate_cli, capture_cli, demo, session
 from omnipolar.rig import cli as rig_cli
 from omnipolar.service import cli as service_cli
 
@@ -29,6 +29,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     demo.register(commands)
     capture_cli.register(commands)
     calibrate_cli.register(commands)
+    align_cli.register(commands)
     rig_cli.register(commands, argv)
     service_cli.register(commands)
     return parser

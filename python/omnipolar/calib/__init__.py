@@ -5,5 +5,7 @@ rim = calib.fit_rim(image)   # .center (u, v), .radius, .center_sigma, .radius_s
 """
 
 from omnipolar._core.calib import detect_corners  # noqa: F401  (checkerboard corners)
+from omnipolar.calib.alignment import *  # noqa: F401,F403  (alignment to a target)
 from omnipolar.calib.board import *  # noqa: F401,F403  (checkerboard calibration, interop)
 from omnipolar.calib.rim import *  # noqa: F401,F403  (rim fit, pattern, alignment)
+from omnipolar.calib.target import *  # noqa: F401,F403  (alignment targets, TOML files)

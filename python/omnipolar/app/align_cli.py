@@ -1,0 +1,173 @@
+"""`omnipolar align`: the camera's misplacement against its mirror, live (the paper's Fig. 7).
+
+    omnipolar align                           # the lab's sim, its room's boards; Ctrl-C stops
+    omnipolar align --once --json                    # one estimate as JSON
+    omnipolar align --camera aravis://10.0.0.7 --target lab_target.toml
+
+The live loop prints one line per frame: the estimated offset (mm) and tilt (deg) with their
+sigmas, and the advice, which names a move only for what the frame determines. ``--once --json``
+prints one object: offset_mm [3], tilt_deg [2], sigma_offset_mm [3], sigma_tilt_deg [2],
+determined [5 bools], advice [strings], aligned (bool), in the sim's convention
+(omnipolar.calib.alignment). A sim:// camera's target defaults to its room's boards, placed by
+the frame's pose; another camera's target is a file (omnipolar.calib.target) in the mirror
+frame, and without one only the rim and the camera's reflection are used.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from urllib.parse import parse_qs, urlsplit
+
+DEFAULT_CAMERA = "sim://?scene=room&noise=1"
+SUMMARY_EVERY_S = 5.0
+
+
+def _sim_scene(uri: str) -> str | None:
+    """The scene of a sim:// URI, or None for another camera."""
+    parts = urlsplit(uri)
+    if parts.scheme != "sim":
+        return None
+    return parse_qs(parts.query).get("scene", ["room"])[-1]
+
+
+def _believed_camera(args: argparse.Namespace):
+    """The camera model the software believes in, and its lens distortion."""
+    from omnipolar.cameras import paper_camera
+
+    if args.calibration is not None:
+        # The camera record (omnipolar.load_camera) is not in this build yet; until it is,
+        # the paper's camera is the only one align can believe in.
+        raise ValueError(
+            f"--calibration {args.calibration}: camera records are not available in this build "
+            "(omnipolar.load_camera); align uses the paper's camera"
+        )
+    return paper_camera(), args.distortion
+
+
+def _distortion(text: str):
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != 4 or not all(v == v and abs(v) != float("inf") for v in values):
+        raise argparse.ArgumentTypeError(f"expected k1,k2,p1,p2 (4 finite numbers), got {text!r}")
+    return values
+
+
+def _line(report) -> str:
+    def pm(values, sigmas):
+        return ", ".join(
+            f"{v:+.3f}±{s:.3f}" if s < 1e3 else f"{v:+.3f}±inf" for v, s in zip(values, sigmas)
+        )
+
+    return (
+        f"offset ({pm(report.offset_mm, report.sigma_offset_mm)}) mm · tilt "
+        f"({pm(report.tilt_deg, report.sigma_tilt_deg)}) deg · "
+        + ("ALIGNED" if report.aligned else "; ".join(report.advice))
+    )
+
+
+def _run(args: argparse.Namespace) -> int:
+    from omnipolar import calib, capture
+
+    camera, distortion = _believed_camera(args)
+    scene = _sim_scene(args.camera)
+    if args.target is not None:
+        target = calib.load_target(args.target)
+    elif scene is not None:
+        target = calib.sim_target(scene)
+    else:
+        target = None
+    if args.count < 0:
+        raise ValueError(f"--count must be >= 0, got {args.count}")
+    with capture.open(args.camera, camera=camera if scene is not None else None) as device:
+
+        def estimate(previous):
+            frame = device.next_frame(timeout_ms=args.timeout_ms)
+            pose = None
+            if scene is not None and target is not None and args.target is None:
+                meta = device.frame_meta(frame.sequence)
+                if meta is None:
+                    raise OSError(f"sim frame {frame.sequence} has no pose any more")
+                pose = (meta["R"], meta["t"])
+            return calib.align_to_target(
+                camera, frame.array, target, pose=pose, distortion=distortion, previous=previous
+            )
+
+        if args.once:
+            report = estimate(None)
+            if args.json:
+                print(json.dumps(report.to_json()))
+            else:
+                print(_line(report))
+                for note in report.notes:
+                    print(f"  note: {note}")
+            return 0
+        return _live(args, estimate)
+
+
+def _live(args: argparse.Namespace, estimate) -> int:
+    """Prints an estimate per frame until Ctrl-C (or --count), with the rate now and then."""
+    report = None
+    frames = 0
+    started = last_summary = time.monotonic()
+    try:
+        while args.count == 0 or frames < args.count:
+            report = estimate(report)
+            frames += 1
+            if args.json:
+                print(json.dumps(report.to_json()), flush=True)
+            else:
+                print(_line(report), flush=True)
+            now = time.monotonic()
+            if not args.json and now - last_summary > SUMMARY_EVERY_S:
+                print(f"# {frames / (now - started):.1f} estimates/s", flush=True)
+                last_summary = now
+    except KeyboardInterrupt:
+        pass
+    elapsed = max(time.monotonic() - started, 1e-9)
+    print(
+        f"# stopped after {frames} estimates, {frames / elapsed:.1f} estimates/s", file=sys.stderr
+    )
+    return 0
+
+
+def register(commands: argparse._SubParsersAction) -> None:
+    align = commands.add_parser(
+        "align",
+        help="the camera's misplacement against its mirror, and what to do about it",
+        description="Estimates where the camera sits against its mirror (offset from the "
+        "mirror's focus, mm, and tilt, deg) from the rim, the camera's own reflection and an "
+        "alignment target in each frame, and advises the moves the frame determines.",
+        epilog="example: omnipolar align --camera 'sim://?offset_mm=0.8,-0.6,1.5&tilt_deg=0.5,-0.3'"
+        " --once --json",
+    )
+    align.add_argument(
+        "--camera", default=DEFAULT_CAMERA, help=f"device URI (default {DEFAULT_CAMERA})"
+    )
+    align.add_argument(
+        "--target",
+        help="alignment target file (TOML, omnipolar.calib.target; default for sim://: the "
+        "room's boards)",
+    )
+    align.add_argument(
+        "--calibration",
+        help="the camera record (JSON) the software believes in (default: the paper's camera)",
+    )
+    align.add_argument(
+        "--distortion",
+        type=_distortion,
+        help="the lens's known distortion k1,k2,p1,p2 (OpenCV radial-tangential)",
+    )
+    align.add_argument("--once", action="store_true", help="one estimate, then exit")
+    align.add_argument("--json", action="store_true", help="print JSON objects")
+    align.add_argument(
+        "--count", type=int, default=0, help="stop the live loop after N estimates (0: Ctrl-C)"
+    )
+    align.add_argument(
+        "--timeout-ms", type=int, default=5000, help="longest wait for a frame (default 5000 ms)"
+    )
+    align.set_defaults(run=_run)
