@@ -329,19 +329,21 @@ std::vector<std::string> AlignmentAdvice(const AlignmentResult& result, double t
   char line[200];
   const Eigen::Vector3d& o = result.misplacement.offset_mm;
   const auto sigma = [&](int k) { return std::sqrt(result.covariance(k, k)); };
-  // A correction within 2 sigma of zero is not advised: the rim alone, say, leaves sideways
-  // offset against tilt open, and a number from that direction would send the assembler off.
-  const auto undetermined = [&](int k, double value, double scale, const char* what,
-                                const char* unit) {
-    if (std::abs(value) >= 2.0 * sigma(k) * scale) return false;
+  // A component is advised only when it is determined: its 2 sigma within its tolerance. The
+  // rim alone, say, leaves sideways offset against tilt open, and a number from that valley
+  // (however far from zero it lands) would send the assembler off.
+  const auto undetermined = [&](int k, double value, double scale, double tolerance,
+                                const char* what, const char* unit) {
+    if (2.0 * sigma(k) * scale <= tolerance) return false;
     std::snprintf(line, sizeof line,
-                  "%s not determined (%.2f +- %.2f %s): add pattern features to the view", what,
+                  "%s not determined (%.2f +- %.2f %s): add target features to the view", what,
                   value, sigma(k) * scale, unit);
     advice.emplace_back(line);
     return true;
   };
   // The camera sits at F' + o; undo it by moving it by -o.
-  if (std::abs(o.z()) >= tolerance_mm && !undetermined(2, o.z(), 1.0, "axial offset", "mm")) {
+  if (!undetermined(2, o.z(), 1.0, tolerance_mm, "axial offset", "mm") &&
+      std::abs(o.z()) >= tolerance_mm) {
     std::snprintf(line, sizeof line, "move the camera %.2f mm %s the mirror", std::abs(o.z()),
                   o.z() < 0 ? "towards" : "away from");
     advice.emplace_back(line);
@@ -350,7 +352,8 @@ std::vector<std::string> AlignmentAdvice(const AlignmentResult& result, double t
   const char* offsets[2] = {"offset along x", "offset along y"};
   const char* tilts[2] = {"tilt about x", "tilt about y"};
   for (int i = 0; i < 2; ++i) {
-    if (std::abs(o(i)) >= tolerance_mm && !undetermined(i, o(i), 1.0, offsets[i], "mm")) {
+    if (!undetermined(i, o(i), 1.0, tolerance_mm, offsets[i], "mm") &&
+        std::abs(o(i)) >= tolerance_mm) {
       std::snprintf(line, sizeof line, "move the camera %.2f mm along %s%s", std::abs(o(i)),
                     o(i) < 0 ? "+" : "-", axes[i]);
       advice.emplace_back(line);
@@ -358,8 +361,8 @@ std::vector<std::string> AlignmentAdvice(const AlignmentResult& result, double t
   }
   for (int i = 0; i < 2; ++i) {
     const double deg = result.misplacement.tilt_rad(i) * 180.0 / M_PI;
-    if (std::abs(deg) >= tolerance_deg &&
-        !undetermined(3 + i, deg, 180.0 / M_PI, tilts[i], "deg")) {
+    if (!undetermined(3 + i, deg, 180.0 / M_PI, tolerance_deg, tilts[i], "deg") &&
+        std::abs(deg) >= tolerance_deg) {
       std::snprintf(line, sizeof line, "tilt the camera %.2f deg about %s", -deg, axes[i]);
       advice.emplace_back(line);
     }

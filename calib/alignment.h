@@ -68,10 +68,10 @@ AlignmentResult Align(const Camera& nominal, const AlignmentObservations& observ
                       const Misplacement& start = {});
 
 // What the assembler should do to undo the misplacement, in mm and degrees ("move the camera
-// 0.40 mm towards the mirror"), skipping corrections below the tolerances; a correction within
-// 2 sigma of zero is reported as not determined instead. Axes are the mirror frame's (z along
-// the mirror axis, from the camera towards the mirror).
-std::vector<std::string> AlignmentAdvice(const AlignmentResult& result, double tolerance_mm = 0.02,
-                                         double tolerance_deg = 0.02);
+// 0.40 mm towards the mirror"), skipping corrections below the tolerances; a component whose
+// 2 sigma exceeds its tolerance is reported as not determined instead, never as a move. Axes
+// are the mirror frame's (z along the mirror axis, from the camera towards the mirror).
+std::vector<std::string> AlignmentAdvice(const AlignmentResult& result, double tolerance_mm = 0.1,
+                                         double tolerance_deg = 0.05);
 
 }  // namespace omnipolar

@@ -5,8 +5,11 @@
 #include <cmath>
 #include <random>
 
+#include "calib/reflection_disc.h"
 #include "calib/rim_fit.h"
 #include "calib/rim_synthetic.h"
+#include "capture/sim/noncentral_renderer.h"
+#include "capture/sim/sim_backend.h"
 #include "geometry/test_cameras.h"
 
 namespace omnipolar {
@@ -126,6 +129,103 @@ TEST(Alignment, RimAloneCannotSeparateShiftFromTilt) {
     undetermined += line.find("not determined") != std::string::npos;
   }
   EXPECT_GE(undetermined, 1);
+}
+
+// The joint estimate on a frame of the non-central sim: the rim's and the reflection's edge
+// points found in the image, target points at known finite positions seen through the true
+// camera (the sim's own optics, cast and reflected) with 0.15 px of noise.
+TEST(Alignment, RimDiscAndTargetPointsRecoverAMisplacementFromASimFrame) {
+  const std::uint64_t seed = testing::SeedFromTestName();
+  SCOPED_TRACE("seed " + std::to_string(seed));
+  std::mt19937_64 rng(seed);
+  const Camera& camera = *capture::DefaultSimCamera();
+  capture::SimTruth truth;
+  truth.offset_mm = Eigen::Vector3d(1.3, -0.7, 2.2);
+  truth.tilt_rad = Eigen::Vector2d(0.6, -0.8) * kDeg;
+  capture::SceneRendererOptions noisy;
+  noisy.noise_grey_levels = 1.0;
+  capture::NonCentralRenderer sim(
+      camera, truth, 1024, 1024,
+      std::make_shared<const capture::Scene>(capture::SceneKind::kRoom, 0), noisy);
+  cv::Mat image(1024, 1024, CV_8UC1);
+  sim.Render(Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero(), image.data, 1024, 0);
+
+  AlignmentObservations obs;
+  RimOptions rim_options;
+  rim_options.fit_ellipse = true;
+  const auto rim = FitRim(image, rim_options);
+  ASSERT_TRUE(rim);
+  obs.rim_points = rim->points;
+  const MisplacedCamera believed(camera, Misplacement{});
+  const RowMatrixX2d disc_guess = believed.DiscPixels(72);
+  const Eigen::Vector2d shift =
+      rim->ellipse->ellipse.center - believed.RimPixels(72).colwise().mean().transpose();
+  const Eigen::Vector2d centre = disc_guess.colwise().mean().transpose() + shift;
+  const double radius =
+      (disc_guess.rowwise() - disc_guess.colwise().mean()).rowwise().norm().mean();
+  const auto disc = FitReflectionDisc(image, centre, radius);
+  ASSERT_TRUE(disc);
+  obs.disc_points = disc->points;
+  // Target points: rays of a pixel grid, cast by the sim, 1.5-4 m out.
+  std::normal_distribution<double> noise(0.0, 0.15);
+  std::vector<Eigen::Vector2d> px;
+  std::vector<Eigen::Vector3d> points;
+  for (int v = 40; v < 1024; v += 90) {
+    for (int u = 40; u < 1024; u += 90) {
+      Eigen::Vector3d origin, direction;
+      if (sim.optics().CastPixel(Eigen::Vector2d(u, v), &origin, &direction) !=
+          capture::RayKind::kScene) {
+        continue;
+      }
+      px.emplace_back(u + noise(rng), v + noise(rng));
+      points.push_back(origin + (1500.0 + 25.0 * (u % 100)) * direction);
+    }
+  }
+  ASSERT_GT(px.size(), 40u);
+  obs.target_pixels.resize(px.size(), 2);
+  obs.target_points.resize(px.size(), 3);
+  for (size_t i = 0; i < px.size(); ++i) {
+    obs.target_pixels.row(i) = px[i].transpose();
+    obs.target_points.row(i) = points[i].transpose();
+  }
+  obs.rim_sigma_px = obs.disc_sigma_px = 0.3;
+  obs.target_sigma_px = 0.15;
+  const AlignmentResult result = Align(camera, obs);
+  ASSERT_TRUE(result.usable) << result.message;
+  // The assembler's tolerances (0.1 mm, 0.05 deg) with room to spare: a quarter of them.
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(result.misplacement.offset_mm(i), truth.offset_mm(i), 0.025) << i;
+  }
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_NEAR(result.misplacement.tilt_rad(i) / kDeg, truth.tilt_rad(i) / kDeg, 0.0125) << i;
+  }
+  EXPECT_NEAR(result.camera_radius_mm, capture::DefaultCameraRadiusMm(camera), 0.1);
+  EXPECT_LT(result.target_rms_px, 0.2);
+  EXPECT_LT(result.rim_rms_px, 0.4);
+  EXPECT_LT(result.disc_rms_px, 0.4);
+}
+
+TEST(Alignment, APriorKeepsAnOpenValleyShortAndTheCovarianceSaysSo) {
+  const HyperbolicCamera nominal = PaperCamera();
+  const MisplacedCamera truth(nominal, Truth());
+  AlignmentObservations obs;
+  obs.rim_points = truth.RimPixels(360);
+  obs.rim_sigma_px = 0.3;  // a rendered rim's edge points (rim_fit_test.cc)
+  obs.prior_sigma << 4.0, 4.0, 6.0, 2.0 * kDeg, 2.0 * kDeg;
+  obs.max_iterations = 30;
+  const AlignmentResult result = Align(nominal, obs);
+  ASSERT_TRUE(result.usable) << result.message;
+  EXPECT_NE(result.message.find("CONVERGENCE"), std::string::npos) << result.message;
+  EXPECT_NEAR(result.misplacement.offset_mm.z(), Truth().offset_mm.z(), 0.01);
+  // Lateral offset: open (only the rim's second-order shape speaks to it), and never more
+  // open than the prior.
+  EXPECT_GT(std::sqrt(result.covariance(0, 0)), 0.5);
+  EXPECT_LT(std::sqrt(result.covariance(0, 0)), 4.0 + 1e-9);
+  for (const std::string& line : AlignmentAdvice(result)) {
+    EXPECT_FALSE(line.rfind("move the camera", 0) == 0 && line.find(" along ") != std::string::npos)
+        << line;
+    EXPECT_NE(line.rfind("tilt the camera", 0), 0u) << line;
+  }
 }
 
 TEST(Alignment, AdviceNamesUnitsAndDirections) {

@@ -21,7 +21,10 @@ reflection (the dark disc's edge, whose size also gives the camera body's radius
 target's features at their known positions (boards found by OpenCV in the region where the
 camera's current estimate shows them and labelled by that prediction; then every feature
 refined from its prediction). The estimate is joint (Ceres), K and the mirror held at the
-believed camera's values (see calib/alignment.h for what each observation determines).
+believed camera's values (see calib/alignment.h for what each observation determines). The
+rim alone leaves lateral offset against tilt open; the reflection's edge closes it (on the
+sim, to ~0.03 mm) but only as far as the camera's body is the model's disc about the lens
+centre; the target's features close it without that assumption.
 
 Determined: a component's 2 sigma must fit within its tolerance (0.1 mm, 0.05 deg), so that
 "within tolerance" and "move by x" both hold at 95 %. Aligned: every component determined and
@@ -62,7 +65,10 @@ DISC_SIGMA_PX = 0.3
 TARGET_SIGMA_PX = 0.15
 # Above this RMS the target's corners do not fit the model (a wrong lens, K, mirror or target
 # file): the estimate would be a number fitted to the wrong model, so nothing is determined.
-MAX_TARGET_RMS_PX = 0.6
+# The right model leaves 0.18 px on the sim (the corners' own noise); an unknown radial
+# distortion k1 = -0.03 leaves 0.29 px (and moves the axial estimate by 0.28 mm). A lab whose
+# corners are noisier raises it (align_to_target's max_target_rms_px).
+MAX_TARGET_RMS_PX = 0.25
 # The prior of an estimate without target features (offset mm, tilt rad): twice the widest
 # misplacement the alignment is made for (2 mm lateral, 3 mm axial, 1 deg).
 VALLEY_PRIOR_SIGMA = np.array([4.0, 4.0, 6.0, np.radians(2.0), np.radians(2.0)])
@@ -71,7 +77,8 @@ _CURVE_SAMPLES = 180
 _BOARD_MARGIN_PX = 30.0  # the detection region round a board's predicted corners
 _LABEL_MAX_RMS_SPACING = 0.35  # a labelling must put corners within this many spacings
 _REFINE_MAX_SHIFT_PX = 4.0
-_FOLLOW_FRACTION = 0.8  # a live loop follows its features while it finds this many of them
+_FOLLOW_FRACTION = 0.8
+_MARK_HALF_WINDOW_PX = 4  # an X-mark of 4 cm at 2 m spans ~8 px of the paper's camera  # a live loop follows its features while it finds this many of them
 
 
 @dataclass(frozen=True)
@@ -258,6 +265,7 @@ def align_to_target(
     distortion=None,
     camera_radius_mm: float = 0.0,
     previous: AlignmentReport | None = None,
+    max_target_rms_px: float = MAX_TARGET_RMS_PX,
 ) -> AlignmentReport:
     """Estimates the camera's misplacement from one frame (see the module docstring).
 
@@ -309,14 +317,14 @@ def align_to_target(
         if pixels is not None and len(points) >= _FOLLOW_FRACTION * previous.target_points:
             raw = observe.estimate(start, pixels, points)
             boards_found = list(previous.boards_found)
-            if raw["target_rms_px"] > MAX_TARGET_RMS_PX:
+            if raw["target_rms_px"] > max_target_rms_px:
                 raw = None  # lost them: find them afresh
     if raw is None:
         raw = observe.estimate(start)
         if target is None:
             notes.append(
-                "no alignment target: the rim and the camera's reflection alone cannot tell a "
-                "lateral offset from a tilt"
+                "no alignment target: lateral offset against tilt rests on the camera's "
+                "reflection alone, its body modelled as a disc about the lens centre"
             )
         else:
             pixels, points, boards_found, target_notes = _find_target(grey, camera, d, raw, target)
@@ -343,10 +351,10 @@ def align_to_target(
     if not usable:
         notes.append(f"the estimate did not converge: {raw['message']}")
         determined[:] = False
-    if points is not None and raw["target_rms_px"] > MAX_TARGET_RMS_PX:
+    if points is not None and raw["target_rms_px"] > max_target_rms_px:
         notes.append(
             f"the target's features do not fit the camera model (rms {raw['target_rms_px']:.2f} px "
-            f"> {MAX_TARGET_RMS_PX} px): calibrate the lens (K, distortion) or check the target "
+            f"> {max_target_rms_px} px): calibrate the lens (K, distortion) or check the target "
             "file before aligning"
         )
         determined[:] = False
@@ -470,7 +478,9 @@ def _refine_target(grey, camera, d, raw, target: AlignmentTarget):
         )
         row += n
     if len(target.marks):
-        refined[row:] = _calib._refine_corners(grey, predicted[row:], 6, _REFINE_MAX_SHIFT_PX)
+        refined[row:] = _calib._refine_corners(
+            grey, predicted[row:], _MARK_HALF_WINDOW_PX, _REFINE_MAX_SHIFT_PX
+        )
     ok = np.isfinite(refined).all(axis=1)
     if ok.sum() < 3:
         return None, None, refined
