@@ -77,8 +77,8 @@ _CURVE_SAMPLES = 180
 _BOARD_MARGIN_PX = 30.0  # the detection region round a board's predicted corners
 _LABEL_MAX_RMS_SPACING = 0.35  # a labelling must put corners within this many spacings
 _REFINE_MAX_SHIFT_PX = 4.0
-_FOLLOW_FRACTION = 0.8
-_MARK_HALF_WINDOW_PX = 4  # an X-mark of 4 cm at 2 m spans ~8 px of the paper's camera  # a live loop follows its features while it finds this many of them
+_FOLLOW_FRACTION = 0.8  # a live loop follows its features while it finds this many of them
+_MARK_HALF_WINDOW_PX = 4  # an X-mark of 4 cm at 2 m spans ~8 px of the paper's camera
 
 
 @dataclass(frozen=True)
