@@ -28,6 +28,7 @@
 #include <string>
 #include <vector>
 
+#include "capture/sim/noncentral_renderer.h"
 #include "capture/sim/scene.h"
 #include "capture/sim/scene_renderer.h"
 #include "capture/sim/sim_backend.h"
@@ -90,6 +91,19 @@ int main(int argc, char** argv) {
   const auto renderer_done = Clock::now();
   options.threads = 1;
   SceneRenderer ours1(DefaultSimCamera(), kSide, kSide, scene, options);
+  // The non-central path (a true camera misplaced from the believed one, sim_truth.h): per-pixel
+  // ray origins on the mirror, portable code.
+  omnipolar::capture::SimTruth misplaced;
+  misplaced.offset_mm = Eigen::Vector3d(0.8, -0.6, 1.5);
+  misplaced.tilt_rad = Eigen::Vector2d(0.5, -0.3) * (M_PI / 180.0);
+  const auto noncentral_start = Clock::now();
+  options.threads = 2;
+  omnipolar::capture::NonCentralRenderer noncentral2(*DefaultSimCamera(), misplaced, kSide, kSide,
+                                                     scene, options);
+  const auto noncentral_done = Clock::now();
+  options.threads = 1;
+  omnipolar::capture::NonCentralRenderer noncentral1(*DefaultSimCamera(), misplaced, kSide, kSide,
+                                                     scene, options);
 
   // The peer's input: an 8-bit texture (blurred noise, like ours) and maps from the same
   // camera's bearings, azimuth to columns and elevation to rows.
@@ -124,6 +138,15 @@ int main(int argc, char** argv) {
       renderer.Render(R, t, image.data(), kSide, static_cast<std::uint64_t>(k));
     };
   };
+  auto render_noncentral = [&](omnipolar::capture::NonCentralRenderer& renderer) {
+    return [&renderer, &image](int k) {
+      const Eigen::Matrix3d R =
+          Eigen::AngleAxisd(0.01 * k, Eigen::Vector3d(0.05, 0.02, 1.0).normalized())
+              .toRotationMatrix();
+      const Eigen::Vector3d t(std::fmod(3.0 * k, 4000.0) - 2000.0, 500.0 * std::sin(0.01 * k), 0.0);
+      renderer.Render(R, t, image.data(), kSide, static_cast<std::uint64_t>(k));
+    };
+  };
   auto remap = [&](int threads, bool fixed) {
     return [&, threads, fixed](int) {
       cv::setNumThreads(threads);
@@ -141,6 +164,8 @@ int main(int argc, char** argv) {
       {"omnipolar SceneRenderer", 1, render(ours1), {}},
       {"cv::remap, float maps", 1, remap(1, false), {}},
       {"cv::remap, fixed-point maps", 1, remap(1, true), {}},
+      {"omnipolar NonCentralRenderer", 2, render_noncentral(noncentral2), {}},
+      {"omnipolar NonCentralRenderer", 1, render_noncentral(noncentral1), {}},
   };
   for (int r = 0; r < repeats; ++r) {
     for (Series& s : series) s.fps.push_back(FramesPerSecond(s.frame, seconds));
@@ -171,6 +196,14 @@ int main(int argc, char** argv) {
     }
   }
   std::printf("\nours/peer: best against best. Target: >= 60 frames/s on 2 threads.\n");
+  const double central2 = *std::max_element(series[0].fps.begin(), series[0].fps.end());
+  const double noncentral_best = *std::max_element(series[6].fps.begin(), series[6].fps.end());
+  std::printf(
+      "non-central path (the true camera misplaced by 0.8, -0.6, 1.5 mm and 0.5, -0.3 deg): "
+      "%.1f ms per frame on 2 threads (%.2f x the central path's %.1f ms); its ray table %.0f "
+      "ms\n",
+      1e3 / noncentral_best, central2 / noncentral_best, 1e3 / central2,
+      std::chrono::duration<double, std::milli>(noncentral_done - noncentral_start).count());
 
   // End to end: the sim:// backend free-running, frames taken by WaitFrame (render thread,
   // frame queue, buffer pool and all), measured after the table so that it disturbs nothing.

@@ -13,7 +13,7 @@ set_source_files_properties(sim_truth.cc PROPERTIES INCLUDE_DIRECTORIES
 # included (-fno-trapping-math: the renderer never reads the floating-point exception flags);
 # no contraction into FMA, so that its SSE2, AVX2 and AVX-512 builds give the same bytes. The
 # results stay IEEE-exact: this is not -ffast-math.
-set_source_files_properties(scene_renderer.cc PROPERTIES
+set_source_files_properties(scene_renderer.cc noncentral_renderer.cc PROPERTIES
   COMPILE_OPTIONS "-fno-trapping-math;-ffp-contract=off")
 
 omnipolar_add_test(capture_sim_test

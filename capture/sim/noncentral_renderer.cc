@@ -40,9 +40,9 @@ struct NonCentralRenderer::Frame {
   float m[9];  // R^T, row-major: world = R^T (F) + t
   float t[3];
   float lo[3], hi[3];
-  const std::uint8_t* texels[kNumFaces];
-  int width[kNumFaces], height[kNumFaces];
-  float min_a[kNumFaces], min_b[kNumFaces];
+  int texels[3];       // texels along each world axis (a face's row length is its a axis')
+  float texel_max[3];  // the largest texel coordinate a bilinear lookup may start from
+  std::int32_t atlas_offset[kNumFaces];
   float inv_texel;
   float brightness;
   std::uint8_t housing, reflection;
@@ -50,6 +50,88 @@ struct NonCentralRenderer::Frame {
   std::uint8_t* out;
   std::size_t stride;
 };
+
+namespace {
+
+constexpr int kChunk = 64;  // pixels traced at once: the arrays stay in L1
+
+inline float Select(bool c, float a, float b) { return c ? a : b; }
+inline std::int32_t Select(bool c, std::int32_t a, std::int32_t b) { return c ? a : b; }
+inline float Clamp(float x, float hi) {
+  const float lo_clamped = x > 0.0f ? x : 0.0f;
+  return lo_clamped < hi ? lo_clamped : hi;
+}
+
+}  // namespace
+
+// A chunk of rays traced: the atlas index of each bilinear lookup's texel pairs and weights.
+struct NonCentralRenderer::Traced {
+  std::int32_t top[kChunk];
+  std::int32_t bottom[kChunk];
+  float wa[kChunk];
+  float wb[kChunk];
+};
+
+namespace {
+
+// One chunk of rays against the box: branch-free selects so that the loop vectorises (with
+// -fno-trapping-math, set for this file). Each ray has its own origin (its mirror point), so
+// unlike the central kernel the distances to the faces are per ray.
+template <typename FrameT, typename TracedT>
+void TraceChunk(const FrameT& f, const float* __restrict mx, const float* __restrict my,
+                const float* __restrict mz, const float* __restrict cx, const float* __restrict cy,
+                const float* __restrict cz, int n, TracedT* __restrict out) {
+  const float m0 = f.m[0], m1 = f.m[1], m2 = f.m[2], m3 = f.m[3], m4 = f.m[4], m5 = f.m[5];
+  const float m6 = f.m[6], m7 = f.m[7], m8 = f.m[8];
+  const float tx = f.t[0], ty = f.t[1], tz = f.t[2];
+  const float lo_x = f.lo[0], lo_y = f.lo[1], lo_z = f.lo[2];
+  const float hi_x = f.hi[0], hi_y = f.hi[1], hi_z = f.hi[2];
+  const float max_x = f.texel_max[0], max_y = f.texel_max[1], max_z = f.texel_max[2];
+  const std::int32_t row_x = f.texels[0], row_y = f.texels[1];
+  const std::int32_t base_x0 = f.atlas_offset[0], base_x1 = f.atlas_offset[1];
+  const std::int32_t base_y0 = f.atlas_offset[2], base_y1 = f.atlas_offset[3];
+  const std::int32_t base_z0 = f.atlas_offset[4], base_z1 = f.atlas_offset[5];
+  const float inv_texel = f.inv_texel;
+  for (int k = 0; k < n; ++k) {
+    const float ox = m0 * mx[k] + m1 * my[k] + m2 * mz[k] + tx;
+    const float oy = m3 * mx[k] + m4 * my[k] + m5 * mz[k] + ty;
+    const float oz = m6 * mx[k] + m7 * my[k] + m8 * mz[k] + tz;
+    const float dx = m0 * cx[k] + m1 * cy[k] + m2 * cz[k];
+    const float dy = m3 * cx[k] + m4 * cy[k] + m5 * cz[k];
+    const float dz = m6 * cx[k] + m7 * cy[k] + m8 * cz[k];
+    const float ax = std::fabs(dx), ay = std::fabs(dy), az = std::fabs(dz);
+    // The face whose distance n_k / |d_k| is least, compared as n_i |d_j| <= n_j |d_i| (one
+    // division; n > 0 since the origin is strictly inside).
+    const float nx = Select(dx >= 0.0f, hi_x - ox, ox - lo_x);
+    const float ny = Select(dy >= 0.0f, hi_y - oy, oy - lo_y);
+    const float nz = Select(dz >= 0.0f, hi_z - oz, oz - lo_z);
+    const bool x_first = (nx * ay <= ny * ax) & (nx * az <= nz * ax);
+    const bool y_first = !x_first & (ny * az <= nz * ay);
+    const bool z_first = !x_first & !y_first;
+    const float num = Select(x_first, nx, Select(y_first, ny, nz));
+    const float den = Select(x_first, ax, Select(y_first, ay, az));
+    const float s = num / den;
+    // Texel coordinates along each axis of the hit point; a = y on the x walls, x elsewhere;
+    // b = y on floor and ceiling, z elsewhere.
+    const float px = (ox + s * dx - lo_x) * inv_texel - 0.5f;
+    const float py = (oy + s * dy - lo_y) * inv_texel - 0.5f;
+    const float pz = (oz + s * dz - lo_z) * inv_texel - 0.5f;
+    const float ta = Clamp(Select(x_first, py, px), Select(x_first, max_y, max_x));
+    const float tb = Clamp(Select(z_first, py, pz), Select(z_first, max_y, max_z));
+    const std::int32_t ia = static_cast<std::int32_t>(ta);
+    const std::int32_t ib = static_cast<std::int32_t>(tb);
+    out->wa[k] = ta - static_cast<float>(ia);
+    out->wb[k] = tb - static_cast<float>(ib);
+    const std::int32_t row = Select(x_first, row_y, row_x);
+    const std::int32_t base = Select(x_first, Select(dx >= 0.0f, base_x1, base_x0),
+                                     Select(y_first, Select(dy >= 0.0f, base_y1, base_y0),
+                                            Select(dz >= 0.0f, base_z1, base_z0)));
+    out->top[k] = base + ib * row + ia;
+    out->bottom[k] = base + (ib + 1) * row + ia;
+  }
+}
+
+}  // namespace
 
 NonCentralRenderer::NonCentralRenderer(const Camera& camera, const SimTruth& truth, int width,
                                        int height, std::shared_ptr<const Scene> scene,
@@ -65,6 +147,12 @@ NonCentralRenderer::NonCentralRenderer(const Camera& camera, const SimTruth& tru
   Require(width >= 1 && width <= kMaxSide && height >= 1 && height <= kMaxSide,
           "image size must be 1.." + std::to_string(kMaxSide) + " pixels a side, got " +
               std::to_string(width) + " x " + std::to_string(height));
+  for (int f = 0; f < kNumFaces; ++f) {
+    const FaceTexture& texture = scene_->texture(static_cast<Face>(f));
+    atlas_offset_[f] = static_cast<std::int32_t>(atlas_.size());
+    atlas_.insert(atlas_.end(), texture.texels.begin(), texture.texels.end());
+  }
+  atlas_.push_back(0);  // a lookup of the last texel pair stays inside
   Precompute();
 }
 
@@ -132,15 +220,10 @@ void NonCentralRenderer::Render(const Eigen::Matrix3d& R, const Eigen::Vector3d&
     f.t[k] = static_cast<float>(o);
     f.lo[k] = static_cast<float>(lo[k]);
     f.hi[k] = static_cast<float>(hi[k]);
+    f.texels[k] = static_cast<int>(std::lround((hi[k] - lo[k]) / Scene::kTexelMm));
+    f.texel_max[k] = static_cast<float>(f.texels[k]) - 1.001f;
   }
-  for (int face = 0; face < kNumFaces; ++face) {
-    const FaceTexture& texture = scene_->texture(static_cast<Face>(face));
-    f.texels[face] = texture.texels.data();
-    f.width[face] = texture.width;
-    f.height[face] = texture.height;
-    f.min_a[face] = static_cast<float>(texture.min_ab_mm.x());
-    f.min_b[face] = static_cast<float>(texture.min_ab_mm.y());
-  }
+  std::copy(atlas_offset_.begin(), atlas_offset_.end(), f.atlas_offset);
   f.inv_texel = static_cast<float>(1.0 / Scene::kTexelMm);
   f.brightness = static_cast<float>(
       std::clamp(std::isfinite(brightness) ? brightness : 1.0, 0.0, kMaxBrightness));
@@ -154,6 +237,8 @@ void NonCentralRenderer::Render(const Eigen::Matrix3d& R, const Eigen::Vector3d&
 }
 
 void NonCentralRenderer::RenderRows(const Frame& f, int row_begin, int row_end) const {
+  Traced traced;
+  const std::uint8_t* atlas = atlas_.data();
   for (int v = row_begin; v < row_end; ++v) {
     std::uint8_t* out = f.out + static_cast<std::size_t>(v) * f.stride;
     const std::int8_t* noise = noise_.Row(f.frame_index, v);
@@ -164,42 +249,18 @@ void NonCentralRenderer::RenderRows(const Frame& f, int row_begin, int row_end) 
         for (int u = run.col_begin; u < run.col_end; ++u) out[u] = ToGrey(level, noise[u]);
         continue;
       }
-      for (int u = run.col_begin; u < run.col_end; ++u) {
-        const std::size_t k = run.first_ray + static_cast<std::size_t>(u - run.col_begin);
-        const float mx = origin_x_[k], my = origin_y_[k], mz = origin_z_[k];
-        const float cx = dir_x_[k], cy = dir_y_[k], cz = dir_z_[k];
-        const float o[3] = {f.m[0] * mx + f.m[1] * my + f.m[2] * mz + f.t[0],
-                            f.m[3] * mx + f.m[4] * my + f.m[5] * mz + f.t[1],
-                            f.m[6] * mx + f.m[7] * my + f.m[8] * mz + f.t[2]};
-        const float d[3] = {f.m[0] * cx + f.m[1] * cy + f.m[2] * cz,
-                            f.m[3] * cx + f.m[4] * cy + f.m[5] * cz,
-                            f.m[6] * cx + f.m[7] * cy + f.m[8] * cz};
-        // The face the ray leaves the box through: the least distance to a plane ahead.
-        int axis = 0;
-        float s = INFINITY;
-        for (int a = 0; a < 3; ++a) {
-          if (d[a] == 0.0f) continue;
-          const float along = ((d[a] > 0.0f ? f.hi[a] : f.lo[a]) - o[a]) / d[a];
-          if (along < s) {
-            s = along;
-            axis = a;
-          }
+      for (int u0 = run.col_begin; u0 < run.col_end; u0 += kChunk) {
+        const int n = std::min(kChunk, run.col_end - u0);
+        const std::size_t k = run.first_ray + static_cast<std::size_t>(u0 - run.col_begin);
+        TraceChunk(f, &origin_x_[k], &origin_y_[k], &origin_z_[k], &dir_x_[k], &dir_y_[k],
+                   &dir_z_[k], n, &traced);
+        for (int i = 0; i < n; ++i) {
+          const std::uint8_t* top = atlas + traced.top[i];
+          const std::uint8_t* bottom = atlas + traced.bottom[i];
+          const float t = top[0] + traced.wa[i] * (top[1] - top[0]);
+          const float b = bottom[0] + traced.wa[i] * (bottom[1] - bottom[0]);
+          out[u0 + i] = ToGrey((t + traced.wb[i] * (b - t)) * f.brightness, noise[u0 + i]);
         }
-        const int face = 2 * axis + (d[axis] > 0.0f ? 1 : 0);
-        // Texture axes: a = y on the x walls, x elsewhere; b = y on floor and ceiling, z else.
-        const int axis_a = axis == 0 ? 1 : 0, axis_b = axis == 2 ? 1 : 2;
-        const int w = f.width[face], h = f.height[face];
-        const float ta = std::clamp(
-            (o[axis_a] + s * d[axis_a] - f.min_a[face]) * f.inv_texel - 0.5f, 0.0f, w - 1.0f);
-        const float tb = std::clamp(
-            (o[axis_b] + s * d[axis_b] - f.min_b[face]) * f.inv_texel - 0.5f, 0.0f, h - 1.0f);
-        const int i = std::min(static_cast<int>(ta), w - 2);
-        const int j = std::min(static_cast<int>(tb), h - 2);
-        const float wa = ta - i, wb = tb - j;
-        const std::uint8_t* p = f.texels[face] + static_cast<std::size_t>(j) * w + i;
-        const float top = p[0] + wa * (p[1] - p[0]);
-        const float bottom = p[w] + wa * (p[w + 1] - p[w]);
-        out[u] = ToGrey((top + wb * (bottom - top)) * f.brightness, noise[u]);
       }
     }
   }

@@ -10,8 +10,9 @@
 //
 // Cost: the constructor casts every pixel once (about 0.2 s at 1024 x 1024 on two threads);
 // a frame then costs, per scene pixel, one rotation of its origin and direction, one ray/box
-// intersection and one bilinear lookup, in portable scalar float code (no SIMD kernels):
-// see bench/sim_render_bench.cc for the figure beside the central path's.
+// intersection and one bilinear lookup, in portable float code written so that the compiler
+// vectorises it for the target it builds for (no intrinsics, no per-ISA builds): see
+// bench/sim_render_bench.cc for the figure beside the central path's.
 //
 // Pose: X_camera = R (X_world - t), the mirror frame F being the camera's frame. The mirror
 // points sit a few centimetres from F, so t is kept at least kWallMarginMm inside the box.
@@ -22,6 +23,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <vector>
@@ -63,6 +65,7 @@ class NonCentralRenderer {
     std::uint32_t first_ray;
   };
   struct Frame;
+  struct Traced;
 
   void Precompute();
   void RenderRows(const Frame& frame, int row_begin, int row_end) const;
@@ -80,6 +83,9 @@ class NonCentralRenderer {
   // Per scene pixel, in the mirror frame F (float: mm near F and unit directions).
   std::vector<float> origin_x_, origin_y_, origin_z_;
   std::vector<float> dir_x_, dir_y_, dir_z_;
+  // The six faces' textures one after the other (one gather base), and where each starts.
+  std::vector<std::uint8_t> atlas_;
+  std::array<std::int32_t, kNumFaces> atlas_offset_{};
 };
 
 }  // namespace omnipolar::capture

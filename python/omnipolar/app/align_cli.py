@@ -83,9 +83,14 @@ def _run(args: argparse.Namespace) -> int:
         target = None
     if args.count < 0:
         raise ValueError(f"--count must be >= 0, got {args.count}")
-    with capture.open(args.camera, camera=camera if scene is not None else None) as device:
+    # The sim renders a frame when asked (a software trigger): free-running it would spend the
+    # cores on frames the loop never reads. A real camera free-runs; the loop takes its latest.
+    settings = {"camera": camera, "trigger": "software"} if scene is not None else {}
+    with capture.open(args.camera, **settings) as device:
 
         def estimate(previous):
+            if scene is not None:
+                device.trigger()
             frame = device.next_frame(timeout_ms=args.timeout_ms)
             pose = None
             if scene is not None and target is not None and args.target is None:
