@@ -14,6 +14,9 @@ the page with the reason; any other failure is an error of the request, never a 
 
 from __future__ import annotations
 
+import threading
+import weakref
+
 import numpy as np
 
 from omnipolar import calib
@@ -23,6 +26,10 @@ from .jsonable import jsonable, polyline_json
 ELEVATIONS_DEG = tuple(range(-75, 31, 15))  # circles of equal elevation (those imaged)
 AZIMUTHS_DEG = tuple(range(0, 360, 30))  # radial lines of equal azimuth
 MIN_PIECE_POINTS = 8
+# Each lab's last alignment starts its next (a live view follows the target's features rather
+# than detecting them afresh every request), for the same camera model; one at a time.
+_LAST_ALIGNMENT: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_ALIGNMENT_LOCK = threading.Lock()
 
 
 def _directions(elevation_rad: np.ndarray, azimuth_rad: np.ndarray) -> np.ndarray:
@@ -117,10 +124,18 @@ def alignment(
     ``image``, in an assembler's units (mm, degrees, advice): (answer, None), or (None, why)
     when the frame cannot be read (ValueError: no rim, a camera the model refuses)."""
     chosen, pose = alignment_target(lab, target)
-    try:
-        report = calib.align_to_target(camera, image, chosen, pose=pose)
-    except ValueError as error:
-        return None, f"alignment failed: {error}"
+    model = (np.asarray(camera.K).tobytes(), tuple(camera.mirror_params), camera.rim_radius)
+    with _ALIGNMENT_LOCK:
+        last = _LAST_ALIGNMENT.get(lab) if lab is not None else None
+        previous = last[1] if last is not None and last[0] == model else None
+        try:
+            report = calib.align_to_target(camera, image, chosen, pose=pose, previous=previous)
+        except ValueError as error:
+            if lab is not None:
+                _LAST_ALIGNMENT.pop(lab, None)
+            return None, f"alignment failed: {error}"
+        if lab is not None:
+            _LAST_ALIGNMENT[lab] = (model, report)
     answer = report.to_json()
     answer.update(
         {

@@ -11,17 +11,55 @@ function pixel(p, digits) {
   return p ? `(${p[0].toFixed(digits)}, ${p[1].toFixed(digits)}) px` : "–";
 }
 
-function triple(values, sigmas, unit) {
-  return `(${values.map((x, k) => `${x.toFixed(3)} ± ${sigmas[k].toFixed(3)}`).join(", ")}) ${unit}`;
+const COMPONENTS = ["offset x", "offset y", "offset z", "tilt x", "tilt y"];
+
+// One component as "+0.786 ± 0.008", or "not determined" (its 2 sigma beyond its tolerance:
+// no move is advised for it, so no number invites one).
+function component(value, sigma, determined) {
+  if (!determined) return "not determined";
+  return `${value >= 0 ? "+" : ""}${value.toFixed(3)} ± ${sigma.toFixed(3)}`;
 }
 
-function alignmentText(alignment, note) {
-  if (!alignment) return note || "–";
-  const parts = [`camera offset ${triple(alignment.offset_mm, alignment.offset_sigma_mm, "mm")}`,
-    `tilt ${triple(alignment.tilt_deg, alignment.tilt_sigma_deg, "°")}`,
-    `rim rms ${alignment.rim_rms_px.toFixed(3)} px`];
-  if (!alignment.usable) parts.push(`not usable: ${alignment.message}`);
-  return parts.concat(alignment.advice).join(" · ");
+function line(parent, text, cls) {
+  const div = document.createElement("div");
+  div.textContent = text;
+  if (cls) div.className = cls;
+  parent.appendChild(div);
+  return div;
+}
+
+// The same numbers and advice as `omnipolar align`: the estimate, the moves (only for what the
+// frame determines), and why anything is missing.
+function showAlignment(alignment, note) {
+  const cell = $("alignment");
+  omni.clear(cell);
+  delete cell.dataset.aligned;
+  if (!alignment) {
+    line(cell, note || "–", "status");
+    cell.dataset.state = "failed";
+    return;
+  }
+  const d = alignment.determined;
+  const offsets = [0, 1, 2].map((k) =>
+    component(alignment.offset_mm[k], alignment.sigma_offset_mm[k], d[k]));
+  const tilts = [0, 1].map((k) =>
+    component(alignment.tilt_deg[k], alignment.sigma_tilt_deg[k], d[3 + k]));
+  line(cell, `camera offset from F′ (x, y, z): ${offsets.join(", ")} mm`, "estimate");
+  line(cell, `tilt (about x, y): ${tilts.join(", ")} °`, "estimate");
+  const verdict = line(cell, alignment.aligned ? "ALIGNED" : "advice:", "verdict");
+  verdict.style.fontWeight = "bold";
+  for (const advice of alignment.advice) line(cell, `• ${advice}`, "advice");
+  for (const why of alignment.notes) line(cell, `note: ${why}`, "status");
+  const rms = `rim ${alignment.rim_rms_px.toFixed(2)} px, reflection ` +
+    `${alignment.disc_rms_px.toFixed(2)} px, target ${alignment.target_rms_px.toFixed(2)} px`;
+  line(cell, `${alignment.boards_found.length} boards, ${alignment.target_points} target ` +
+    `points; rms ${rms}; ${(1000 * alignment.time_s).toFixed(0)} ms`, "status");
+  cell.dataset.state = "ready";
+  cell.dataset.aligned = String(alignment.aligned);
+  cell.dataset.moves = String(alignment.advice.filter((a) => /^(move|tilt) the camera/.test(a))
+    .length);
+  const undetermined = COMPONENTS.filter((_, k) => !d[k]);
+  cell.dataset.undetermined = undetermined.join(",");
 }
 
 function drawPattern(view) {
@@ -64,7 +102,7 @@ function showNumbers(view) {
   $("rim-offset").textContent = offset
     ? `centre (${offset.du_px.toFixed(2)}, ${offset.dv_px.toFixed(2)}) px ` +
       `= ${offset.px.toFixed(2)} px; radius ${offset.radius_px.toFixed(2)} px` : "–";
-  $("alignment").textContent = alignmentText(view.alignment, view.alignment_note);
+  showAlignment(view.alignment, view.alignment_note);
   $("fit-note").textContent = view.fit_note || "";
   $("use-rim-centre").disabled = !fit;
   $("calibration-label").textContent =

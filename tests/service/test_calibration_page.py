@@ -1,16 +1,18 @@
 """The calibration view: the pattern of Fig. 7 from the calibration in use (checked by back-
-projecting it), the live rim fit when omnipolar.calib has one, and the page in Chromium
+projecting it), the live rim fit, the alignment (the same numbers and advice as `omnipolar
+align`) on an exact and on a misplaced sim camera, and the page in Chromium showing them and
 storing the calibration used by later frames."""
 
 from __future__ import annotations
 
 import json
 import math
+import re
 import shutil
+import time
 
 import numpy as np
-import pytest
-from service_harness import ARTIFACTS
+from service_harness import ARTIFACTS, start_server
 from test_page import browser, wait_js  # noqa: F401  (the module's Chromium fixture)
 
 from omnipolar.service.cameras import camera_from_model
@@ -19,6 +21,11 @@ from omnipolar.service.cameras import camera_from_model
 ROUND_TRIP_DEG = 1e-6
 # The sim renders with the very model in use, so a rim fit that works is within a pixel of it.
 RIM_FIT_TOLERANCE_PX = 1.0
+# The accuracy the assembler is promised (omnipolar.calib.alignment's tolerances).
+OFFSET_TOLERANCE_MM = 0.1
+TILT_TOLERANCE_DEG = 0.05
+VIEW_WAIT_S = 30.0  # a bound for a loaded machine; nothing is timed
+MISPLACED_URI = "sim://?scene=room&noise=1&fps=10&offset_mm=0.8,-0.6,1.5&tilt_deg=0.5,-0.3"
 
 
 def test_pattern_lies_on_its_elevations_and_azimuths(client):
@@ -43,15 +50,8 @@ def test_pattern_lies_on_its_elevations_and_azimuths(client):
     )
 
 
-def test_live_rim_fit_when_calib_has_one(client):
-    try:
-        from omnipolar import calib
-    except ImportError:  # the calib package is there but its C++ part is not built in
-        calib = None
+def test_live_rim_fit(client):
     view = client.get("/api/calibration/live").json()
-    if not hasattr(calib, "fit_rim"):
-        assert view["fitted_rim"] is None and "calib" in view["fit_note"]
-        pytest.skip(f"no calib.fit_rim here ({view['fit_note']}): only its absence is checked")
     fit = view["fitted_rim"]
     assert fit is not None, view["fit_note"]
     assert view["rim_offset"]["px"] < RIM_FIT_TOLERANCE_PX, view["rim_offset"]
@@ -91,21 +91,61 @@ def test_page_draws_the_pattern_and_stores_a_calibration(server, browser, tmp_pa
             c.put("/api/calibration", json={"model": before["model"], "source": before["source"]})
 
 
-def test_alignment_numbers_when_calib_can_align(client):
-    """The sim camera sits exactly at the mirror's focus, so the misplacement the page shows
-    must be zero within the uncertainty it shows beside it (4 sigma: a rim alone pins the
-    offset to about half a millimetre; the accuracy itself is calib's to test)."""
+def test_an_exact_sim_camera_is_shown_aligned(client):
+    """The shared lab's sim camera sits exactly at the mirror's focus: aligned, nothing to move,
+    every component determined by the room's boards, placed by the pose the rig reports. The
+    live frames that follow a move may still show the old pose for a moment (the lab's live
+    frame does not say which pose it was rendered at), so the view is read until they have
+    caught up, within a bound."""
+    assert client.post("/api/rig/move", json={"rail_mm": 0.0, "turntable_deg": 0.0}).is_success
+    deadline = time.monotonic() + VIEW_WAIT_S
+    while True:
+        view = client.get("/api/calibration/live").json()
+        alignment = view["alignment"]
+        assert alignment is not None, view["alignment_note"]
+        if len(alignment["boards_found"]) >= 4 or time.monotonic() > deadline:
+            break
+        time.sleep(0.2)
+    assert len(alignment["boards_found"]) >= 4, (alignment["notes"], alignment["advice"])
+    assert alignment["target_points"] > 150, alignment
+    assert alignment["aligned"] is True, alignment
+    assert alignment["determined"] == [True] * 5, alignment
+    assert not [a for a in alignment["advice"] if a.startswith(("move", "tilt"))], alignment
+
+
+def test_the_page_shows_a_misplaced_cameras_numbers_and_advice(browser, tmp_path):  # noqa: F811
+    """A bench whose camera is off by (0.8, -0.6, 1.5) mm and (0.5, -0.3) deg: the view's numbers
+    are the truth within the tolerance, and the page shows them with the moves that undo it."""
+    running = start_server(tmp_path / "data", camera_uri=MISPLACED_URI)
+    page = browser.new_page(viewport={"width": 1400, "height": 1100})
+    errors = []
+    page.on("pageerror", lambda error: errors.append(str(error)))
     try:
-        from omnipolar import _core, calib
-    except ImportError:
-        pytest.skip("omnipolar.calib is not importable here")
-    if not (hasattr(calib, "align") and hasattr(getattr(_core, "calib", None), "_align")):
-        pytest.skip("no calib.align here: only that the view does not fail is checked")
-    view = client.get("/api/calibration/live").json()
-    alignment = view["alignment"]
-    assert alignment is not None, view["alignment_note"]
-    assert isinstance(alignment["advice"], list) and isinstance(alignment["usable"], bool)
-    for value, sigma in [("offset_mm", "offset_sigma_mm"), ("tilt_deg", "tilt_sigma_deg")]:
-        estimate, spread = np.array(alignment[value]), np.array(alignment[sigma])
-        assert np.all(np.isfinite(spread)) and np.all(spread > 0), alignment
-        assert np.all(np.abs(estimate) <= 4.0 * spread), (value, estimate, spread)
+        with running.client() as c:
+            view = c.get("/api/calibration/live").json()
+        alignment = view["alignment"]
+        assert alignment is not None, view["alignment_note"]
+        assert np.allclose(alignment["offset_mm"], [0.8, -0.6, 1.5], atol=OFFSET_TOLERANCE_MM)
+        assert np.allclose(alignment["tilt_deg"], [0.5, -0.3], atol=TILT_TOLERANCE_DEG)
+        assert alignment["determined"] == [True] * 5 and alignment["aligned"] is False
+
+        page.goto(running.url + "/calibration", wait_until="domcontentloaded")
+        page.wait_for_selector("#alignment[data-state=ready]", timeout=60000)
+        text = page.inner_text("#alignment")
+        assert "not determined" not in text, text
+        assert int(page.get_attribute("#alignment", "data-moves")) == 5, text
+        assert "along -x" in text and "along +y" in text and "away from the mirror" in text, text
+        assert page.get_attribute("#alignment", "data-aligned") == "false"
+        # The numbers on the page (a later frame's: its noise differs) are the truth's too.
+        shown = [float(v) for v in re.findall(r"([+-]\d+\.\d{3}) ± \d+\.\d{3}", text)]
+        assert len(shown) == 5, text
+        assert np.allclose(shown[:3], [0.8, -0.6, 1.5], atol=OFFSET_TOLERANCE_MM), text
+        assert np.allclose(shown[3:], [0.5, -0.3], atol=TILT_TOLERANCE_DEG), text
+        shot = tmp_path / "calibration_misplaced.png"
+        page.screenshot(path=str(shot), full_page=True)
+        ARTIFACTS.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(shot, ARTIFACTS / "calibration_misplaced.png")
+        assert errors == []
+    finally:
+        page.close()
+        running.stop()
