@@ -165,19 +165,81 @@ def test_soft_vignetted_rim_is_refused_not_guessed(side):
         calib.fit_rim(image)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="soft vignetted rim (kit): not solved; the looser "
-    "settings find circles 30-50 px apart in the two images",
-)
-def test_soft_vignetted_rim_with_loose_settings():
-    # Truth read by hand from a gamma-stretched view of left_img_0000.png: the mirror's edge
-    # against the housing at u ~ 10 and ~ 1386 on row 700, v ~ 16 on column 700; good to ~5 px.
-    image = grey(KIT / "left_img_0000.png")
-    rim = calib.fit_rim(
-        image, smoothing_px=3.0, band_px=30, min_snr=2.0, inlier_px=3.0, min_inlier_fraction=0.08
-    )
-    assert np.all(np.abs(rim.center - (698.0, 704.0)) < 10.0)
+def fall_profiles(image: np.ndarray, origin, radii, degrees_step: float = 1.0):
+    """Radial grey profiles (rays from `origin` every degrees_step, lightly smoothed), NaN
+    outside the frame: (rays, len(radii))."""
+    angles = np.radians(np.arange(0.0, 360.0, degrees_step))
+    d = np.stack([np.cos(angles), np.sin(angles)], 1)
+    p = np.asarray(origin, float) + radii[None, :, None] * d[:, None, :]
+    smooth = cv2.GaussianBlur(image.astype(np.float32), (0, 0), 1.5)
+    prof = cv2.remap(smooth, p[..., 0].astype(np.float32), p[..., 1].astype(np.float32), cv2.INTER_LINEAR)
+    h, w = image.shape
+    inside = (p[..., 0] >= 0) & (p[..., 1] >= 0) & (p[..., 0] <= w - 2) & (p[..., 1] <= h - 2)
+    return np.where(inside, prof, np.nan), d
+
+
+def measure_fall(image: np.ndarray, origin, radii, housing: float):
+    """What the rim's fall looks like: the rays' kinds (rim outside the frame, saturated
+    flare, too little contrast, clean), the 10-90 % fall width of the clean ones, and their
+    half-way points (the crossing the hand measurements of the other sets use)."""
+    prof, d = fall_profiles(image, origin, radii)
+    kinds = {"cut": 0, "saturated": 0, "low contrast": 0, "clean": 0}
+    widths, halves = [], []
+    for y, direction in zip(prof, d):
+        ok = np.isfinite(y)
+        if y[np.nonzero(ok)[0].max()] > housing + 15:
+            kinds["cut"] += 1  # still bright at the border: the rim lies outside the frame
+            continue
+        bright = np.nonzero(ok & (y > housing + 0.5 * (np.nanmax(y) - housing)))[0]
+        edge = bright.max()
+        inner = y[max(0, edge - 60) : max(1, edge - 20)]
+        if np.nanmax(y[max(0, edge - 60) : edge + 1]) >= 250:
+            kinds["saturated"] += 1
+            continue
+        plateau = np.nanmedian(inner)
+        if not plateau - housing >= 40:
+            kinds["low contrast"] += 1
+            continue
+        kinds["clean"] += 1
+
+        def outermost(fraction):
+            return radii[np.nonzero(ok & (y >= housing + fraction * (plateau - housing)))[0].max()]
+
+        widths.append(outermost(0.1) - outermost(0.9))
+        halves.append(np.asarray(origin) + outermost(0.5) * direction)
+    return kinds, np.array(widths), np.array(halves)
+
+
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_why_the_soft_vignetted_rim_cannot_be_located(side):
+    """kit_omnicam_stereo's rim is not found, and this measures why (both images, rays every
+    degree from the visible disc's centre (700, 704), the housing's level read in the corner):
+      - 28 % of the rays meet the border before the rim, 12 % cross saturated windows whose
+        flare glows tens of px into the housing, 12-15 % see too little contrast (< 40 grey
+        levels above the housing): fewer than half show a clean fall;
+      - a clean fall takes ~40 px from 90 % to 10 % of its plateau (median; p10 25 px, p90
+        60-76 px); a rim blurred by 1.5 px, measured the same way, takes ~7 px;
+      - so the half-way point (what the other sets' truth reads) follows the scene's own
+        brightness across that width rather than the rim: the clean rays' half-way points lie
+        9-17 px rms (up to 57-129 px) off their best circle, and circles fitted to the left and
+        right halves of them have centres 35-90 px apart.
+    A rim cannot be located to a pixel, or to ten, from such a fall; fit_rim refuses (see
+    test_soft_vignetted_rim_is_refused_not_guessed) rather than return one of those circles."""
+    image = grey(KIT / f"{side}_img_0000.png")
+    housing = float(np.median(image[:60, :60]))
+    kinds, widths, halves = measure_fall(image, (700.0, 704.0), np.arange(560.0, 900.0), housing)
+    assert kinds["clean"] < 0.5 * sum(kinds.values()), kinds
+    assert kinds["cut"] > 0.2 * sum(kinds.values()), kinds
+    assert np.median(widths) > 30.0, np.median(widths)
+    centre, radius, _ = circle_fit(halves)
+    spread = np.hypot(*(halves - centre).T) - radius
+    assert np.sqrt(np.mean(spread**2)) > 5.0
+    left, right = halves[:, 0] < 700.0, halves[:, 0] > 700.0
+    assert np.hypot(*(circle_fit(halves[left])[0] - circle_fit(halves[right])[0])) > 20.0
+    # A rim blurred by 1.5 px, measured the same way, falls in a few pixels.
+    sharp = calib.render_rim_image(1024, 1024, (511.5, 511.5), 450.0, blur_px=1.5, seed=3)
+    _, sharp_widths, _ = measure_fall(sharp, (511.5, 511.5), np.arange(300.0, 600.0), 35.0)
+    assert np.median(sharp_widths) < 10.0, np.median(sharp_widths)
 
 
 # Synthetic: the rim is exactly the rendered circle (see calib.render_rim_image).
