@@ -172,7 +172,9 @@ def fall_profiles(image: np.ndarray, origin, radii, degrees_step: float = 1.0):
     d = np.stack([np.cos(angles), np.sin(angles)], 1)
     p = np.asarray(origin, float) + radii[None, :, None] * d[:, None, :]
     smooth = cv2.GaussianBlur(image.astype(np.float32), (0, 0), 1.5)
-    prof = cv2.remap(smooth, p[..., 0].astype(np.float32), p[..., 1].astype(np.float32), cv2.INTER_LINEAR)
+    prof = cv2.remap(
+        smooth, p[..., 0].astype(np.float32), p[..., 1].astype(np.float32), cv2.INTER_LINEAR
+    )
     h, w = image.shape
     inside = (p[..., 0] >= 0) & (p[..., 1] >= 0) & (p[..., 0] <= w - 2) & (p[..., 1] <= h - 2)
     return np.where(inside, prof, np.nan), d
