@@ -31,9 +31,10 @@ render_pattern(cam, *, elevations_deg=(-60, ..., 30), azimuths_deg=(0, 30, ..., 
     .rim, .elevation_circles, .azimuth_lines: lists of (M, 2) float64 pixel polylines (one per
     imaged piece), .elevation_of_circle_deg, .azimuth_of_line_deg. Elevation is above the
     plane z = 0 of the mirror frame, azimuth from +x towards +y. With offset_mm (3,) / tilt_rad
-    (2,) the pattern is that of the camera misplaced by them (centre at F' + offset_mm, tilted
-    about x and y): the non-central projection, solved per point by Newton's method on the
-    mirror. Misplacement needs a HyperbolicCamera or EllipticCamera with rim_radius.
+    (2,) the pattern is that of the camera misplaced by them (centre at F' + offset_mm, the lens
+    turned about its centre by the rotation vector (x, y, 0): the sim's convention,
+    omnipolar.calib.alignment): the non-central projection, solved per point by Newton's method
+    on the mirror. Misplacement needs a HyperbolicCamera or EllipticCamera with rim_radius.
 draw_pattern(image, cam, *, thickness=1, **the same) -> (H, W, 3) uint8 RGB with the rim red,
     the elevation circles green and the azimuth lines blue-ish.
 align(cam, rim=None, *, feature_pixels=None, feature_directions=None, rim_sigma_px=0.1,
@@ -43,10 +44,12 @@ align(cam, rim=None, *, feature_pixels=None, feature_directions=None, rim_sigma_
     directions in the mirror frame. K and the mirror are held fixed.
     .offset_mm (3,) camera centre - F' (mm, mirror frame), .tilt_deg (2,) about x and y,
     .offset_sigma_mm, .tilt_sigma_deg (inf where the data cannot tell), .K (held fixed),
-    .advice: list of strings such as "move the camera 0.40 mm towards the mirror",
-    .usable, .message (Ceres' report). The rim alone fixes the axial offset but cannot tell a
-    lateral shift from a tilt (their image effects differ only at second order): the sigmas
-    say so; features at several elevations separate them.
+    .advice: list of strings such as "move the camera 0.40 mm towards the mirror", only for
+    components whose 2 sigma is within 0.1 mm / 0.05 deg (the others are named as not
+    determined), .usable, .message (Ceres' report). The rim alone fixes the axial offset but
+    cannot tell a lateral shift from a tilt (their image effects differ only at second order):
+    the sigmas say so; features at several elevations separate them. For the whole job from a
+    frame (the rim, the camera's reflection and a target) use calib.align_to_target.
 """
 
 from __future__ import annotations
