@@ -13,9 +13,10 @@
 // (its size) and one combination of lateral offset and tilt per axis (its centre); it cannot
 // tell a lateral shift from a tilt, whose image effects differ only at second order. The
 // disc's centre sees that combination with another lever arm, but only just (the two differ
-// by ~2 % per mm); a target at known positions pins the rest, through the direction in which
-// the misplaced camera sees each point. The covariance says how well each is determined; check
-// it before acting.
+// by ~2 % per mm: on the sim it narrows the valley to ~0.08 mm, as far as the camera's body is
+// the model's disc about the lens centre); a target at known positions pins the rest, through
+// the direction in which the misplaced camera sees each point. The covariance says how well
+// each is determined; check it before acting.
 #pragma once
 
 #include <Eigen/Core>

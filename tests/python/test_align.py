@@ -149,6 +149,12 @@ def test_without_a_target_the_rim_and_reflection_still_advise_only_what_they_det
     assert any("no alignment target" in note for note in report.notes)
     assert report.determined[2]  # the rim's size fixes the axial offset
     assert abs(report.offset_mm[2] - meta["offset_mm"][2]) < OFFSET_TOLERANCE_MM
+    # The reflection narrows shift against tilt, but not to the tolerance: nothing is moved.
+    assert report.determined == (False, False, True, False, False), report
+    assert moves(report.advice) == [
+        line for line in report.advice if line.endswith("the mirror")
+    ], report.advice
+    assert not report.aligned
     # Whatever is advised is right: every component named in a move is within tolerance.
     for k, (value, truth) in enumerate(
         zip(np.r_[report.offset_mm, report.tilt_deg], np.r_[meta["offset_mm"], meta["tilt_deg"]])

@@ -22,9 +22,10 @@ target's features at their known positions (boards found by OpenCV in the region
 camera's current estimate shows them and labelled by that prediction; then every feature
 refined from its prediction). The estimate is joint (Ceres), K and the mirror held at the
 believed camera's values (see calib/alignment.h for what each observation determines). The
-rim alone leaves lateral offset against tilt open; the reflection's edge closes it (on the
-sim, to ~0.03 mm) but only as far as the camera's body is the model's disc about the lens
-centre; the target's features close it without that assumption.
+rim alone leaves lateral offset against tilt open; the reflection's edge narrows it (on the
+sim to ~0.08 mm and 0.05 deg: not determined) and only as far as the camera's body is the
+model's disc about the lens centre; the target's features close it (~0.01 mm) without that
+assumption.
 
 Determined: a component's 2 sigma must fit within its tolerance (0.1 mm, 0.05 deg), so that
 "within tolerance" and "move by x" both hold at 95 %. Aligned: every component determined and
@@ -58,16 +59,22 @@ TOLERANCE_MM = 0.1  # an assembler can set a lens centre to about a tenth of a m
 TOLERANCE_DEG = 0.05  # ... and its tilt to 0.05 deg (1 px at the rim of the paper's camera)
 DETERMINED_FRACTION = 0.5  # determined when 2 sigma <= tolerance
 COMPONENTS = ("offset x", "offset y", "offset z", "tilt x", "tilt y")
-# Expected errors of one observation on the sim (measured, bench/align_accuracy.py): a rim or
-# disc edge point carries the one-ray-a-pixel staircase (~0.3 px), a board corner ~0.1 px.
+# Expected errors of one observation on the sim (measured, bench/align_accuracy.py): a rim edge
+# point carries the one-ray-a-pixel staircase (~0.2-0.3 px rms), a board corner ~0.18 px. The
+# reflection's edge points are as good one by one (~0.25 px), but their errors run together
+# along the edge (the staircase and the floor's texture just outside pull neighbours alike),
+# so 180 of them carry far less than 180 independent points: weighted as 1 px, the disc alone
+# gives sigmas (0.07-0.09 mm lateral) that its measured errors (up to 0.096 mm) respect.
 RIM_SIGMA_PX = 0.3
-DISC_SIGMA_PX = 0.3
+DISC_SIGMA_PX = 1.0
 TARGET_SIGMA_PX = 0.15
 # Above this RMS the target's corners do not fit the model (a wrong lens, K, mirror or target
 # file): the estimate would be a number fitted to the wrong model, so nothing is determined.
 # The right model leaves 0.18 px on the sim (the corners' own noise); an unknown radial
-# distortion k1 = -0.03 leaves 0.29 px (and moves the axial estimate by 0.28 mm). A lab whose
-# corners are noisier raises it (align_to_target's max_target_rms_px).
+# distortion k1 = -0.03 leaves 0.29 px (and moves the axial estimate by 0.28 mm): caught. Below
+# |k1| ~ 0.025 it is not: k1 = +-0.01 leaves 0.20 px and ~0.09 mm of axial bias, +-0.02 0.22-
+# 0.24 px and 0.18 mm. Align a camera whose lens is calibrated (its distortion passed in). A lab
+# whose corners are noisier raises the bound (align_to_target's max_target_rms_px).
 MAX_TARGET_RMS_PX = 0.25
 # The prior of an estimate without target features (offset mm, tilt rad): twice the widest
 # misplacement the alignment is made for (2 mm lateral, 3 mm axial, 1 deg).
@@ -270,9 +277,10 @@ def align_to_target(
     """Estimates the camera's misplacement from one frame (see the module docstring).
 
     camera: the believed HyperbolicCamera or EllipticCamera with a rim (its K, Rc and mirror are
-    held). target: features at known positions (None: the rim and the disc alone, which leave
-    lateral offset against tilt undetermined). pose: (R, t) of the frame, X_F = R (X_target - t),
-    when the target is given in another frame (the sim's world, a rig base). distortion: the
+    held). target: features at known positions (None: the rim and the camera's reflection
+    alone, which leave lateral offset and tilt undetermined). pose: (R, t) of the frame,
+    X_F = R (X_target - t), when the target is given in another frame (the sim's world, a rig
+    base). distortion: the
     lens's (k1, k2, p1, p2) when known. previous: the last frame's report (a live loop): its
     estimate starts this one and its features are followed from their predicted places rather
     than detected afresh, as long as they are still found there.
@@ -323,8 +331,8 @@ def align_to_target(
         raw = observe.estimate(start)
         if target is None:
             notes.append(
-                "no alignment target: lateral offset against tilt rests on the camera's "
-                "reflection alone, its body modelled as a disc about the lens centre"
+                "no alignment target: the rim and the camera's reflection alone cannot pin a "
+                "lateral offset against a tilt"
             )
         else:
             pixels, points, boards_found, target_notes = _find_target(grey, camera, d, raw, target)
