@@ -10,6 +10,7 @@ void BindCalibRim(nanobind::module_& calib);
 void BindCalibModel(nanobind::module_& calib);
 void BindCalibDetect(nanobind::module_& calib);
 void BindCalibRig(nanobind::module_& calib);
+void BindCalibAlign(nanobind::module_& calib);
 }  // namespace omnipolar::python
 
 NB_MODULE(_core, m) {
@@ -24,4 +25,5 @@ NB_MODULE(_core, m) {
   omnipolar::python::BindCalibModel(calib);
   omnipolar::python::BindCalibDetect(calib);
   omnipolar::python::BindCalibRig(calib);
+  omnipolar::python::BindCalibAlign(calib);
 }

@@ -13,6 +13,7 @@ import argparse
 import sys
 
 from omnipolar.app import (
+    align_cli,
     batch,
     calibrate_cli,
     capture_cli,
@@ -40,6 +41,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     sweep.register(commands)
     batch.register(commands)
     rig_model_cli.register(commands)
+    align_cli.register(commands)
     rig_cli.register(commands, argv)
     service_cli.register(commands)
     return parser
