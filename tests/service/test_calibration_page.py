@@ -9,7 +9,6 @@ import json
 import math
 import re
 import shutil
-import time
 
 import numpy as np
 from service_harness import ARTIFACTS, start_server
@@ -24,7 +23,6 @@ RIM_FIT_TOLERANCE_PX = 1.0
 # The accuracy the assembler is promised (omnipolar.calib.alignment's tolerances).
 OFFSET_TOLERANCE_MM = 0.1
 TILT_TOLERANCE_DEG = 0.05
-VIEW_WAIT_S = 30.0  # a bound for a loaded machine; nothing is timed
 MISPLACED_URI = "sim://?scene=room&noise=1&fps=10&offset_mm=0.8,-0.6,1.5&tilt_deg=0.5,-0.3"
 
 
@@ -94,18 +92,11 @@ def test_page_draws_the_pattern_and_stores_a_calibration(server, browser, tmp_pa
 def test_an_exact_sim_camera_is_shown_aligned(client):
     """The shared lab's sim camera sits exactly at the mirror's focus: aligned, nothing to move,
     every component determined by the room's boards, placed by the pose the rig reports. The
-    live frames that follow a move may still show the old pose for a moment (the lab's live
-    frame does not say which pose it was rendered at), so the view is read until they have
-    caught up, within a bound."""
+    view right after a move reads a frame rendered at the new pose (the lab waits for one)."""
     assert client.post("/api/rig/move", json={"rail_mm": 0.0, "turntable_deg": 0.0}).is_success
-    deadline = time.monotonic() + VIEW_WAIT_S
-    while True:
-        view = client.get("/api/calibration/live").json()
-        alignment = view["alignment"]
-        assert alignment is not None, view["alignment_note"]
-        if len(alignment["boards_found"]) >= 4 or time.monotonic() > deadline:
-            break
-        time.sleep(0.2)
+    view = client.get("/api/calibration/live").json()
+    alignment = view["alignment"]
+    assert alignment is not None, view["alignment_note"]
     assert len(alignment["boards_found"]) >= 4, (alignment["notes"], alignment["advice"])
     assert alignment["target_points"] > 150, alignment
     assert alignment["aligned"] is True, alignment

@@ -190,11 +190,15 @@ class Lab:
                 position_statement=self.position_statement(),
             )
 
-    def live_frame(self, timeout_ms: int = 1000) -> np.ndarray:
-        """The latest frame (for a live view), from the current rig pose."""
+    def live_frame(self, timeout_ms: int = 5000) -> np.ndarray:
+        """The latest frame (for a live view), from the current rig pose: for the sim the first
+        frame rendered there, since frames queued before may show the last pose (the alignment
+        places its target by the pose the rig reports)."""
         with self._camera_lock:
             if self.simulated_camera and self._rig.position_known:
-                self._device.set_pose(*self._sim_pose(self._rig.position()))
+                pose = self._sim_pose(self._rig.position())
+                self._device.set_pose(*pose)
+                return self._frame_at_pose(pose, timeout_ms).array.copy()
             return self._device.next_frame(timeout_ms=timeout_ms).array.copy()
 
     def status(self) -> dict:
