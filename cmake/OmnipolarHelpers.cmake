@@ -29,3 +29,16 @@ function(omnipolar_add_test name)
   target_compile_options(${name} PRIVATE -Wall -Wextra)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 30)
 endfunction()
+
+# omnipolar_add_simd_baseline_test(TARGET FILTER pattern): one more ctest entry that runs the
+# gtest cases of TARGET matching the pattern in one process with OMNIPOLAR_SIMD=baseline, so that
+# the portable build of every SIMD kernel (geometry/simd_dispatch.h) runs through its callers'
+# tests even on a CPU that would pick a wider one.
+function(omnipolar_add_simd_baseline_test target)
+  if(NOT BUILD_TESTING)
+    return()
+  endif()
+  cmake_parse_arguments(ARG "" "FILTER" "" ${ARGN})
+  add_test(NAME ${target}.simd_baseline COMMAND ${target} --gtest_filter=${ARG_FILTER})
+  set_tests_properties(${target}.simd_baseline PROPERTIES ENVIRONMENT OMNIPOLAR_SIMD=baseline)
+endfunction()

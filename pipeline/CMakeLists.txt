@@ -16,3 +16,6 @@ omnipolar_add_library(pipeline
 omnipolar_add_test(pipeline_test
   SOURCES ${pipeline_test_sources} ../geometry/test_cameras.cc
   DEPS omnipolar::pipeline omnipolar::capture_sim)
+# The matcher and its kernels once more on the portable builds (geometry/simd_dispatch.h).
+omnipolar_add_simd_baseline_test(pipeline_test
+  FILTER "DescriptorDistance.*:MutualRatioMatches.*:*MatchFeatures*")

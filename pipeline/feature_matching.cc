@@ -3,12 +3,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <cstring>
 #include <functional>
 #include <limits>
 #include <opencv2/core.hpp>
 #include <stdexcept>
 #include <string>
+
+#include "pipeline/descriptor_distance.h"
 
 namespace omnipolar {
 namespace {
@@ -23,91 +24,10 @@ struct Nearest {
 
 constexpr int kRowBlock = 64;  // rows of the distance matrix a task computes at once
 
-// Binary descriptors as 64-bit words, zero-padded (the padding adds no distance).
-struct PackedBits {
-  std::vector<std::uint64_t> words;
-  int words_per_row = 0;
-};
+PackedBits Pack(const cv::Mat& d) { return PackBits(d.ptr(), d.step[0], d.rows, d.cols); }
 
-PackedBits Pack(const cv::Mat& d) {
-  PackedBits out;
-  out.words_per_row = (d.cols + 7) / 8;
-  out.words.assign(static_cast<size_t>(d.rows) * out.words_per_row, 0);
-  for (int r = 0; r < d.rows; ++r) {
-    std::memcpy(&out.words[static_cast<size_t>(r) * out.words_per_row], d.ptr(r), d.cols);
-  }
-  return out;
-}
-
-// Hamming distances of rows [r0, r1) of a against all rows of b, into dist (row-major). With the
-// popcnt instruction the whole scan costs a third of OpenCV 4.6's batchDistance alone at its
-// baseline build (AKAZE's 61 bytes, 1200 x 1200, one core: 9 against 25 ns a pair); without it
-// (a CPU older than 2008) the same code runs through a bit-trick count.
-// Inlined into each caller, so that it is compiled for the caller's instruction set.
-[[gnu::always_inline]] inline void HammingRowsImpl(const PackedBits& a, int r0, int r1,
-                                                   const PackedBits& b, float* dist) {
-  const int w = a.words_per_row;
-  const int nb = static_cast<int>(b.words.size() / w);
-  for (int r = r0; r < r1; ++r) {
-    const std::uint64_t* x = &a.words[static_cast<size_t>(r) * w];
-    float* out = dist + static_cast<size_t>(r - r0) * nb;
-    for (int c = 0; c < nb; ++c) {
-      const std::uint64_t* y = &b.words[static_cast<size_t>(c) * w];
-      int bits = 0;
-      for (int k = 0; k < w; ++k) bits += __builtin_popcountll(x[k] ^ y[k]);
-      out[c] = static_cast<float>(bits);
-    }
-  }
-}
-
-__attribute__((target("popcnt"))) void HammingRowsPopcnt(const PackedBits& a, int r0, int r1,
-                                                         const PackedBits& b, float* dist) {
-  HammingRowsImpl(a, r0, r1, b, dist);
-}
-
-void HammingRows(const PackedBits& a, int r0, int r1, const PackedBits& b, float* dist) {
-  static const bool has_popcnt = __builtin_cpu_supports("popcnt");
-  if (has_popcnt) {
-    HammingRowsPopcnt(a, r0, r1, b, dist);
-  } else {
-    HammingRowsImpl(a, r0, r1, b, dist);
-  }
-}
-
-// Squared Euclidean distances of rows [r0, r1) of a against all rows of b (CV_8U vectors, such
-// as SIFT's, whose values are whole numbers 0..255), exact in integers. Compiled for AVX2 where
-// the CPU has it, the scan takes 0.6x the time of OpenCV 4.6's float batchDistance alone (128
-// bytes, 2000 x 2000, one core: 22 against 36 ns a pair).
-[[gnu::always_inline]] inline void SquaredL2RowsImpl(const cv::Mat& a, int r0, int r1,
-                                                     const cv::Mat& b, float* dist) {
-  const int n = a.cols;
-  for (int r = r0; r < r1; ++r) {
-    const std::uint8_t* x = a.ptr<std::uint8_t>(r);
-    float* out = dist + static_cast<size_t>(r - r0) * b.rows;
-    for (int c = 0; c < b.rows; ++c) {
-      const std::uint8_t* y = b.ptr<std::uint8_t>(c);
-      std::int32_t sum = 0;
-      for (int k = 0; k < n; ++k) {
-        const std::int32_t d = static_cast<std::int16_t>(x[k]) - static_cast<std::int16_t>(y[k]);
-        sum += d * d;
-      }
-      out[c] = static_cast<float>(sum);
-    }
-  }
-}
-
-__attribute__((target("avx2"))) void SquaredL2RowsAvx2(const cv::Mat& a, int r0, int r1,
-                                                       const cv::Mat& b, float* dist) {
-  SquaredL2RowsImpl(a, r0, r1, b, dist);
-}
-
-void SquaredL2Rows(const cv::Mat& a, int r0, int r1, const cv::Mat& b, float* dist) {
-  static const bool has_avx2 = __builtin_cpu_supports("avx2");
-  if (has_avx2) {
-    SquaredL2RowsAvx2(a, r0, r1, b, dist);
-  } else {
-    SquaredL2RowsImpl(a, r0, r1, b, dist);
-  }
+ByteRows Rows(const cv::Mat& d) {
+  return ByteRows{d.ptr<std::uint8_t>(), d.step[0], d.rows, d.cols};
 }
 
 // Fills dist (rows [r0, r1) x n2, row-major) with the distances of the rows of d1 to those of d2
@@ -195,13 +115,15 @@ std::vector<DescriptorMatch> MutualRatioMatches(const cv::Mat& descriptors1,
   }
   const int n1 = descriptors1.rows, n2 = descriptors2.rows;
   Nearest nearest;
+  // The kernels are chosen here, on the caller's thread: a bad OMNIPOLAR_SIMD throws to it.
   if (hamming) {
+    const HammingRowsFn rows = ChooseHammingKernel().rows;
     const PackedBits a = Pack(descriptors1), b = Pack(descriptors2);
-    nearest = Scan(n1, n2, [&](int r0, int r1, float* dist) { HammingRows(a, r0, r1, b, dist); });
+    nearest = Scan(n1, n2, [&](int r0, int r1, float* dist) { rows(a, r0, r1, b, dist); });
   } else if (type == CV_8U) {
-    nearest = Scan(n1, n2, [&](int r0, int r1, float* dist) {
-      SquaredL2Rows(descriptors1, r0, r1, descriptors2, dist);
-    });
+    const SquaredL2RowsFn rows = ChooseSquaredL2Kernel().rows;
+    const ByteRows a = Rows(descriptors1), b = Rows(descriptors2);
+    nearest = Scan(n1, n2, [&](int r0, int r1, float* dist) { rows(a, r0, r1, b, dist); });
   } else {
     nearest = Scan(n1, n2, [&](int r0, int r1, float* dist) {
       cv::Mat out(r1 - r0, n2, CV_32F, dist);

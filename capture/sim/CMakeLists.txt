@@ -14,10 +14,13 @@ set_source_files_properties(scene_renderer.cc PROPERTIES
 omnipolar_add_test(capture_sim_test
   SOURCES scene_test.cc scene_renderer_test.cc sim_backend_test.cc worker_pool_test.cc
   DEPS omnipolar::capture_sim)
+# The renderer once more on its portable build (geometry/simd_dispatch.h).
+omnipolar_add_simd_baseline_test(capture_sim_test FILTER "SceneRenderer.*:*EveryModel*")
 
 # The renderer's frame rate beside OpenCV's cv::remap doing the same per-pixel lookup
-# (bench/sim_render_bench.cc); built with the tests, not installed.
-if(BUILD_TESTING)
+# (bench/sim_render_bench.cc); built with the tests, not installed (nor where OpenCV is not
+# found, as in the arm64 check's cross build, scripts/cross_check_arm64.sh).
+if(BUILD_TESTING AND TARGET opencv_core)
   add_executable(sim_render_bench ${PROJECT_SOURCE_DIR}/bench/sim_render_bench.cc)
   target_link_libraries(sim_render_bench PRIVATE omnipolar::capture_sim opencv_core opencv_imgproc)
   target_compile_options(sim_render_bench PRIVATE -Wall -Wextra)

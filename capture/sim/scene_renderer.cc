@@ -148,22 +148,6 @@ template <typename FrameT>
   }
 }
 
-// Three builds of the same loops, chosen per renderer (SimdLevel). All do the same IEEE
-// operations in other vector widths — no FMA, -ffp-contract=off — so the images are identical
-// on every path. The trace loop vectorises only with -fno-trapping-math. Both flags are set
-// for this file in CMakeLists.txt.
-template <typename FrameT>
-[[gnu::target("avx2")]] void TraceAvx2(const FrameT& f, const float* rx, const float* ry,
-                                       const float* rz, int n, Traced* out) {
-  TraceBody(f, rx, ry, rz, n, out);
-}
-
-template <typename FrameT>
-[[gnu::target("avx512f,avx512vl,avx512bw,avx512dq,prefer-vector-width=512")]] void TraceAvx512(
-    const FrameT& f, const float* rx, const float* ry, const float* rz, int n, Traced* out) {
-  TraceBody(f, rx, ry, rz, n, out);
-}
-
 template <typename FrameT>
 void TraceBaseline(const FrameT& f, const float* rx, const float* ry, const float* rz, int n,
                    Traced* out) {
@@ -189,6 +173,30 @@ void TraceBaseline(const FrameT& f, const float* rx, const float* ry, const floa
   }
 }
 
+void ShadeBaseline(const Traced& traced, const Gathered& gathered, const std::int8_t* noise,
+                   float brightness, int n, std::uint8_t* out) {
+  ShadeBody(traced, gathered, noise, brightness, n, out);
+}
+
+// The same loops built for AVX2 and AVX-512, chosen per renderer (SimdLevel). All builds do the
+// same IEEE operations in other vector widths — no FMA, -ffp-contract=off — so the images are
+// identical on every path. The trace loop vectorises only with -fno-trapping-math. Both flags
+// are set for this file in CMakeLists.txt. On aarch64 the baseline build is the AdvSIMD one:
+// GCC vectorises both loops 4 floats wide there, which is what NEON intrinsics would do; the
+// gather between them is scalar on every architecture (neither SSE2 nor NEON has a gather).
+#if OMNIPOLAR_SIMD_X86
+template <typename FrameT>
+[[gnu::target("avx2")]] void TraceAvx2(const FrameT& f, const float* rx, const float* ry,
+                                       const float* rz, int n, Traced* out) {
+  TraceBody(f, rx, ry, rz, n, out);
+}
+
+template <typename FrameT>
+[[gnu::target("avx512f,avx512vl,avx512bw,avx512dq,prefer-vector-width=512")]] void TraceAvx512(
+    const FrameT& f, const float* rx, const float* ry, const float* rz, int n, Traced* out) {
+  TraceBody(f, rx, ry, rz, n, out);
+}
+
 [[gnu::target("avx2")]] void ShadeAvx2(const Traced& traced, const Gathered& gathered,
                                        const std::int8_t* noise, float brightness, int n,
                                        std::uint8_t* out) {
@@ -200,25 +208,9 @@ void TraceBaseline(const FrameT& f, const float* rx, const float* ry, const floa
     int n, std::uint8_t* out) {
   ShadeBody(traced, gathered, noise, brightness, n, out);
 }
-
-void ShadeBaseline(const Traced& traced, const Gathered& gathered, const std::int8_t* noise,
-                   float brightness, int n, std::uint8_t* out) {
-  ShadeBody(traced, gathered, noise, brightness, n, out);
-}
+#endif
 
 }  // namespace
-
-bool CpuSupports(SimdLevel level) {
-  switch (level) {
-    case SimdLevel::kAvx2:
-      return __builtin_cpu_supports("avx2");
-    case SimdLevel::kAvx512:
-      return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
-             __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512dq");
-    default:
-      return true;
-  }
-}
 
 struct SceneRenderer::Kernel {
   void (*trace)(const Frame&, const float*, const float*, const float*, int, Traced*);
@@ -242,19 +234,19 @@ SceneRenderer::SceneRenderer(std::shared_ptr<const Camera> camera, int width, in
           "reflection_half_angle_rad must be in [0, pi/2)");
   Require(options.noise_grey_levels >= 0.0 && options.noise_grey_levels <= 50.0,
           "noise_grey_levels must be in [0, 50]");
-  Require(CpuSupports(options.simd), "this CPU lacks the requested SIMD level");
   static const Kernel kBaselineKernel{TraceBaseline<Frame>, ShadeBaseline};
+  kernel_ = &kBaselineKernel;
+#if OMNIPOLAR_SIMD_X86
   static const Kernel kAvx2Kernel{TraceAvx2<Frame>, ShadeAvx2};
   static const Kernel kAvx512Kernel{TraceAvx512<Frame>, ShadeAvx512};
-  simd_ = options.simd;
-  if (simd_ == SimdLevel::kAuto) {
-    simd_ = CpuSupports(SimdLevel::kAvx512) ? SimdLevel::kAvx512
-            : CpuSupports(SimdLevel::kAvx2) ? SimdLevel::kAvx2
-                                            : SimdLevel::kBaseline;
-  }
-  kernel_ = simd_ == SimdLevel::kAvx512 ? &kAvx512Kernel
-            : simd_ == SimdLevel::kAvx2 ? &kAvx2Kernel
-                                        : &kBaselineKernel;
+  // Throws std::invalid_argument for a level the CPU lacks, or a bad OMNIPOLAR_SIMD.
+  simd_ =
+      ChooseSimdLevel({SimdLevel::kBaseline, SimdLevel::kAvx2, SimdLevel::kAvx512}, options.simd);
+  if (simd_ == SimdLevel::kAvx2) kernel_ = &kAvx2Kernel;
+  if (simd_ == SimdLevel::kAvx512) kernel_ = &kAvx512Kernel;
+#else
+  simd_ = ChooseSimdLevel({SimdLevel::kBaseline}, options.simd);
+#endif
 
   for (int f = 0; f < kNumFaces; ++f) {
     const FaceTexture& t = scene_->texture(static_cast<Face>(f));

@@ -25,7 +25,8 @@
 // Cost: the constructor takes about 0.1 s at 1024 x 1024 (a million Camera::Bearing calls, on
 // the pool); a frame about 2.5 ms on one core of the 2-core development machine (AVX-512
 // kernel), see bench/sim_render_bench.cc. The kernel is vectorised per instruction set
-// (SimdLevel) and gives the same bytes on each.
+// (SimdLevel, geometry/simd_dispatch.h: baseline on every architecture, AVX2 and AVX-512 on x86)
+// and gives the same bytes on each.
 //
 // Threading: the constructor starts threads - 1 worker threads; Render runs on them and on the
 // caller, rows handed out in blocks. One Render at a time per renderer (it is not re-entrant);
@@ -46,19 +47,19 @@
 #include "capture/sim/scene.h"
 #include "capture/sim/worker_pool.h"
 #include "geometry/camera.h"
+#include "geometry/simd_dispatch.h"
 
 namespace omnipolar::capture {
 
 enum class PixelKind : std::uint8_t { kHousing, kReflection, kScene };
 
-// The instruction set of the pixel kernel. Every choice gives the same bytes (the same IEEE
-// operations in another vector width); kAuto takes the widest the CPU has.
-enum class SimdLevel { kAuto, kBaseline, kAvx2, kAvx512 };
-bool CpuSupports(SimdLevel level);  // kAuto and kBaseline: always
-
 struct SceneRendererOptions {
-  int threads = 2;                    // in all, the caller's included; 0 = cores, <= 256
-  SimdLevel simd = SimdLevel::kAuto;  // one the CPU lacks: std::invalid_argument
+  int threads = 2;  // in all, the caller's included; 0 = cores, <= 256
+  // The pixel kernel's instruction set. Every choice gives the same bytes (the same IEEE
+  // operations in another vector width). kAuto: the widest the CPU has within OMNIPOLAR_SIMD;
+  // kNeon runs the baseline build (auto-vectorised with AdvSIMD); one the CPU lacks:
+  // std::invalid_argument.
+  SimdLevel simd = SimdLevel::kAuto;
   double reflection_half_angle_rad = 12.0 * M_PI / 180.0;  // 0: no reflection disc; < pi/2
   double noise_grey_levels = 0.0;                          // std of the sensor noise, 0..50
   std::uint64_t noise_seed = 0;
@@ -88,7 +89,7 @@ class SceneRenderer {
   const Camera& camera() const { return *camera_; }
   const Scene& scene() const { return *scene_; }
   const SceneRendererOptions& options() const { return options_; }
-  SimdLevel simd() const { return simd_; }  // the kernel in use (never kAuto)
+  SimdLevel simd() const { return simd_; }  // the build in use (never kAuto)
   PixelKind kind(int col, int row) const {
     return kinds_[static_cast<std::size_t>(row) * width_ + col];
   }

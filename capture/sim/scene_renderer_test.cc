@@ -283,26 +283,48 @@ TEST_P(EveryModel, NoiseFreeRendersAreIdenticalForOnePoseAndThreadCountAndDiffer
   EXPECT_GT(diff / two.scene_pixel_count(), 10.0) << "mean grey-level change per scene pixel";
 }
 
-// Each instruction set's build of the kernel gives the same bytes (the AVX2 and AVX-512 builds
-// are what runs on this machine; the SSE2 baseline is what runs on an older CPU).
+// Each instruction set's build of the kernel gives the same bytes: every level this CPU runs
+// (AVX2 and AVX-512 on x86 where present; on aarch64 the baseline is the AdvSIMD build) against
+// the portable baseline, for two camera models and with noise.
 TEST(SceneRenderer, EverySimdLevelRendersTheSameBytes) {
   const Eigen::Matrix3d R = RotationAbout({0.3, -0.2, 1.0}, 0.5);
   const Eigen::Vector3d t(350.0, -420.0, 150.0);
-  SceneRendererOptions o = Options(2.0);
-  o.simd = SimdLevel::kBaseline;
-  SceneRenderer baseline(TestCamera(ModelId::kHyperbolic), kSide, kSide, Room(), o);
-  EXPECT_EQ(baseline.simd(), SimdLevel::kBaseline);
-  const Image expected = Render(baseline, R, t, 3);
-  int compared = 0;
-  for (SimdLevel level : {SimdLevel::kAvx2, SimdLevel::kAvx512}) {
-    if (!CpuSupports(level)) continue;
-    o.simd = level;
-    SceneRenderer r(TestCamera(ModelId::kHyperbolic), kSide, kSide, Room(), o);
-    EXPECT_EQ(r.simd(), level);
-    EXPECT_EQ(Render(r, R, t, 3), expected) << "SIMD level " << static_cast<int>(level);
-    ++compared;
+  for (ModelId model : {ModelId::kHyperbolic, ModelId::kParabolic}) {
+    SceneRendererOptions o = Options(2.0);
+    o.simd = SimdLevel::kBaseline;
+    SceneRenderer baseline(TestCamera(model), kSide, kSide, Room(), o);
+    EXPECT_EQ(baseline.simd(), SimdLevel::kBaseline);
+    const Image expected = Render(baseline, R, t, 3);
+    for (SimdLevel level : SupportedSimdLevels()) {
+      o.simd = level;
+      SceneRenderer r(TestCamera(model), kSide, kSide, Room(), o);
+      // kNeon has no build of its own here: it runs the baseline's.
+      EXPECT_EQ(r.simd(), level == SimdLevel::kNeon ? SimdLevel::kBaseline : level);
+      EXPECT_EQ(Render(r, R, t, 3), expected) << "SIMD level " << SimdLevelName(level);
+    }
   }
-  if (compared == 0) GTEST_SKIP() << "this CPU has neither AVX2 nor AVX-512: only the baseline ran";
+}
+
+// kAuto takes the widest build within OMNIPOLAR_SIMD (ctest runs the renderer's tests once more
+// with it set to baseline); a level the CPU lacks is refused.
+TEST(SceneRenderer, AutoObeysTheSimdCeilingAndAMissingLevelIsAnError) {
+  SceneRendererOptions o = Options(0.0);
+  SceneRenderer r(TestCamera(ModelId::kHyperbolic), 16, 16, Room(), o);
+  const SimdLevel ceiling = SimdCeiling();
+  if (ceiling == SimdLevel::kBaseline) {
+    EXPECT_EQ(r.simd(), SimdLevel::kBaseline);
+  }
+  if (ceiling == SimdLevel::kAuto) {
+    const SimdLevel widest = SupportedSimdLevels().back();
+    EXPECT_EQ(r.simd(), widest == SimdLevel::kNeon ? SimdLevel::kBaseline : widest);
+  }
+  for (SimdLevel level : {SimdLevel::kAvx2, SimdLevel::kAvx512, SimdLevel::kNeon}) {
+    if (CpuSupports(level)) continue;
+    o.simd = level;
+    EXPECT_THROW(SceneRenderer(TestCamera(ModelId::kHyperbolic), 16, 16, Room(), o),
+                 std::invalid_argument)
+        << SimdLevelName(level);
+  }
 }
 
 // To a fraction of a pixel: along a line across a checker edge, the rendered image crosses the
