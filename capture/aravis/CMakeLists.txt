@@ -1,9 +1,11 @@
 # aravis://: GigE Vision / USB3 Vision through libaravis 0.8 (OMNIPOLAR_WITH_ARAVIS).
 omnipolar_add_library(capture_aravis
-  SOURCES aravis_backend.cc aravis_negotiation.cc arv_buffer_pool.cc background_release.cc
-          frame_id_unwrapper.cc glib_object.cc link_watchdog.cc stream_socket.cc
-  HEADERS aravis_backend.h aravis_negotiation.h arv_buffer_pool.h background_release.h
-          frame_id_unwrapper.h glib_object.h link_watchdog.h stream_socket.h
+  SOURCES aravis_backend.cc aravis_negotiation.cc arv_buffer_pool.cc arv_pixel_format.cc
+          background_release.cc frame_id_unwrapper.cc glib_object.cc link_watchdog.cc
+          stream_session.cc stream_socket.cc
+  HEADERS aravis_backend.h aravis_negotiation.h arv_buffer_pool.h arv_pixel_format.h
+          background_release.h frame_id_unwrapper.h glib_object.h link_watchdog.h
+          stream_session.h stream_socket.h
   DEPS omnipolar::capture_core PkgConfig::ARAVIS Threads::Threads)
 
 # Test peers and tools (not installed): the project's GigE Vision test camera, the network
