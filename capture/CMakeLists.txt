@@ -10,6 +10,11 @@ omnipolar_add_test(capture_core_test
   DEPS omnipolar::capture_core)
 
 add_subdirectory(sim)
+# The rest needs OpenCV (replay reads image files). The arm64 check's cross build
+# (scripts/cross_check_arm64.sh) has no arm64 OpenCV: it builds the core and sim:// only.
+if(NOT TARGET opencv_core)
+  return()
+endif()
 add_subdirectory(replay)
 set(capture_backends omnipolar::capture_sim omnipolar::capture_replay)
 if(OMNIPOLAR_WITH_ARAVIS)
