@@ -1,6 +1,8 @@
 // Time per call of the minimal solvers on random samples of rays on the whole sphere, one core:
 // SolveFivePoint (5 pairs, up to 10 E) beside the linear 8-point TryEstimateEssential (8 pairs).
-// Also how often the true E is among the 5-point solutions, and how many it returns.
+// Also how often the true E is among the 5-point solutions, and how many it returns; and the
+// 8-point estimate's hot loop (EssentialNormalEquations) for each build this CPU runs, the
+// portable baseline beside the SIMD ones, at 8, 30 and 1000 pairs.
 //
 //   cmake --build build/<dir> --target five_point_bench && taskset -c 0
 //   build/<dir>/geometry/five_point_bench
@@ -9,9 +11,11 @@
 #include <chrono>
 #include <cstdio>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "geometry/essential.h"
+#include "geometry/essential_normal_equations.h"
 #include "geometry/five_point.h"
 
 namespace {
@@ -58,6 +62,21 @@ double MicrosecondsPerCall(const std::vector<Problem>& problems, Solve solve) {
   return best;
 }
 
+// The same for one input called `calls` times (it stays in cache, as in a RANSAC loop).
+template <typename Call>
+double MicrosecondsPerRepeat(int calls, Call call) {
+  double best = 1e30, sink = 0.0;
+  for (int repeat = 0; repeat < 5; ++repeat) {
+    const auto start = std::chrono::steady_clock::now();
+    for (int i = 0; i < calls; ++i) sink += call();
+    const std::chrono::duration<double, std::micro> elapsed =
+        std::chrono::steady_clock::now() - start;
+    best = std::min(best, elapsed.count() / calls);
+  }
+  if (sink == 42.0) std::puts("");
+  return best;
+}
+
 }  // namespace
 
 int main() {
@@ -92,5 +111,32 @@ int main() {
               static_cast<double>(found) / problems.size(),
               static_cast<double>(solutions) / problems.size());
   std::printf("%-28s %8.2f %17s %14.2f\n", "TryEstimateEssential (8)", eight_us, "-", 1.0);
+
+  // The normal equations per build: rays of the first problems, stacked to N pairs.
+  std::printf("\nEssentialNormalEquations per build, us/call (TryEstimateEssential takes %s)\n",
+              std::string(omnipolar::SimdLevelName(omnipolar::ChooseSimdLevel(
+                              {omnipolar::SimdLevel::kBaseline, omnipolar::SimdLevel::kAvx2})))
+                  .c_str());
+  std::printf("%-28s %8s %8s %8s\n", "build", "N = 8", "30", "1000");
+  std::vector<RowMatrixX3d> x1s, x2s;
+  for (int n : {8, 30, 1000}) {
+    RowMatrixX3d x1(n, 3), x2(n, 3);
+    for (int i = 0; i < n; ++i) {
+      x1.row(i) = problems[i / 8].x1.row(i % 8);
+      x2.row(i) = problems[i / 8].x2.row(i % 8);
+    }
+    x1s.push_back(x1);
+    x2s.push_back(x2);
+  }
+  for (omnipolar::SimdLevel level : omnipolar::SupportedSimdLevels()) {
+    std::printf("%-28s", std::string(omnipolar::SimdLevelName(level)).c_str());
+    for (std::size_t k = 0; k < x1s.size(); ++k) {
+      const RowMatrixX3d &x1 = x1s[k], &x2 = x2s[k];
+      std::printf(" %8.3f", MicrosecondsPerRepeat(k == 2 ? 2000 : 20000, [&] {
+                    return omnipolar::EssentialNormalEquations(x1, x2, nullptr, level)(0, 0);
+                  }));
+    }
+    std::printf("\n");
+  }
   return 0;
 }

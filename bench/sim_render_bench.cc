@@ -10,6 +10,10 @@
 // pose would need new maps). The remap maps send the scene pixels of our camera to an
 // equirectangular texture of their bearings and the rest outside the texture (constant border).
 //
+// Ours runs with the widest kernel build the CPU has (SimdLevel, geometry/simd_dispatch.h) and,
+// beside it, with every narrower build down to the portable baseline, so that the cost of the
+// portable path shows.
+//
 // Repeats of ours and the peer are interleaved so that load from other processes on this
 // shared machine hits both alike; best and median over the repeats are printed.
 //
@@ -90,6 +94,17 @@ int main(int argc, char** argv) {
   const auto renderer_done = Clock::now();
   options.threads = 1;
   SceneRenderer ours1(DefaultSimCamera(), kSide, kSide, scene, options);
+  // The narrower builds (the portable baseline first), on 2 threads and on 1.
+  std::vector<std::unique_ptr<SceneRenderer>> narrower;
+  for (omnipolar::SimdLevel level : omnipolar::SupportedSimdLevels()) {
+    if (level == ours2.simd() || level == omnipolar::SimdLevel::kNeon) continue;
+    options.simd = level;
+    for (int threads : {2, 1}) {
+      options.threads = threads;
+      narrower.push_back(
+          std::make_unique<SceneRenderer>(DefaultSimCamera(), kSide, kSide, scene, options));
+    }
+  }
 
   // The peer's input: an 8-bit texture (blurred noise, like ours) and maps from the same
   // camera's bearings, azimuth to columns and elevation to rows.
@@ -134,14 +149,18 @@ int main(int argc, char** argv) {
       }
     };
   };
+  const auto name = [](const SceneRenderer& r) {
+    return "omnipolar SceneRenderer " + std::string(omnipolar::SimdLevelName(r.simd()));
+  };
   std::vector<Series> series = {
-      {"omnipolar SceneRenderer", 2, render(ours2), {}},
+      {name(ours2), 2, render(ours2), {}},
       {"cv::remap, float maps", 2, remap(2, false), {}},
       {"cv::remap, fixed-point maps", 2, remap(2, true), {}},
-      {"omnipolar SceneRenderer", 1, render(ours1), {}},
+      {name(ours1), 1, render(ours1), {}},
       {"cv::remap, float maps", 1, remap(1, false), {}},
       {"cv::remap, fixed-point maps", 1, remap(1, true), {}},
   };
+  for (const auto& r : narrower) series.push_back({name(*r), r->options().threads, render(*r), {}});
   for (int r = 0; r < repeats; ++r) {
     for (Series& s : series) s.fps.push_back(FramesPerSecond(s.frame, seconds));
   }
@@ -155,7 +174,7 @@ int main(int argc, char** argv) {
               std::chrono::duration<double, std::milli>(scene_done - build_start).count(),
               std::chrono::duration<double, std::milli>(renderer_done - scene_done).count());
   std::printf("%d repeats of %.2f s, interleaved\n\n", repeats, seconds);
-  std::printf("%-30s %7s %12s %12s %10s\n", "", "threads", "best fps", "median fps", "ours/peer");
+  std::printf("%-34s %7s %12s %12s %10s\n", "", "threads", "best fps", "median fps", "ours/peer");
   const double ours_best[3] = {0, *std::max_element(series[3].fps.begin(), series[3].fps.end()),
                                *std::max_element(series[0].fps.begin(), series[0].fps.end())};
   for (Series& s : series) {
@@ -164,13 +183,15 @@ int main(int argc, char** argv) {
     const double best = sorted.back(), median = sorted[sorted.size() / 2];
     const bool is_ours = s.name.rfind("omnipolar", 0) == 0;
     if (is_ours) {
-      std::printf("%-30s %7d %12.1f %12.1f %10s\n", s.name.c_str(), s.threads, best, median, "");
+      std::printf("%-34s %7d %12.1f %12.1f %10s\n", s.name.c_str(), s.threads, best, median, "");
     } else {
-      std::printf("%-30s %7d %12.1f %12.1f %10.2f\n", s.name.c_str(), s.threads, best, median,
+      std::printf("%-34s %7d %12.1f %12.1f %10.2f\n", s.name.c_str(), s.threads, best, median,
                   ours_best[s.threads] / best);
     }
   }
-  std::printf("\nours/peer: best against best. Target: >= 60 frames/s on 2 threads.\n");
+  std::printf(
+      "\nours/peer: best against best, ours with its widest build (the first omnipolar rows).\n"
+      "Target: >= 60 frames/s on 2 threads.\n");
 
   // End to end: the sim:// backend free-running, frames taken by WaitFrame (render thread,
   // frame queue, buffer pool and all), measured after the table so that it disturbs nothing.

@@ -19,3 +19,10 @@ omnipolar_add_test(pipeline_test
 # The matcher and its kernels once more on the portable builds (geometry/simd_dispatch.h).
 omnipolar_add_simd_baseline_test(pipeline_test
   FILTER "DescriptorDistance.*:MutualRatioMatches.*:*MatchFeatures*")
+
+# The descriptor kernels' time per pair beside cv::batchDistance (bench/, not a test).
+if(BUILD_TESTING)
+  add_executable(descriptor_distance_bench ${PROJECT_SOURCE_DIR}/bench/descriptor_distance_bench.cc)
+  target_link_libraries(descriptor_distance_bench PRIVATE omnipolar::pipeline)
+  target_compile_options(descriptor_distance_bench PRIVATE -Wall -Wextra)
+endif()
