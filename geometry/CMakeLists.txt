@@ -6,7 +6,7 @@ omnipolar_add_library(geometry
   DEPS Eigen3::Eigen)
 
 omnipolar_add_test(geometry_test
-  SOURCES camera_test.cc conic_test.cc epipolar_test.cc essential_test.cc five_point_test.cc
+  SOURCES camera_test.cc camera_distortion_test.cc conic_test.cc epipolar_test.cc essential_test.cc five_point_test.cc
     lens_distortion_test.cc
     robust_essential_test.cc test_cameras.cc
   DEPS omnipolar::geometry)

@@ -46,8 +46,15 @@ void ConicsFor(const Eigen::Matrix3d& E, const Eigen::Ref<const RowMatrixX2d>& u
   const double* p = cam1.mirror_params().data();
   const double rim2 = cam1.rim_radius() * cam1.rim_radius();
   const double baseline2 = kBaselineTolerance * kBaselineTolerance * E.squaredNorm();
+  const bool distorted = cam1.has_distortion();
   for (Eigen::Index i = 0; i < u1.rows(); ++i, out += 9) {
-    const Eigen::Vector3d v = H.col(0) * u1(i, 0) + H.col(1) * u1(i, 1) + H.col(2);
+    Eigen::Vector3d v;
+    if (!distorted) {
+      v = H.col(0) * u1(i, 0) + H.col(1) * u1(i, 1) + H.col(2);
+    } else if (!u1.row(i).allFinite() || !cam1.RayFromPixel<double>(u1.row(i).transpose(), &v)) {
+      StoreNaN(out);  // outside the lens's field
+      continue;
+    }
     Eigen::Vector3d m;
     if (!v.allFinite() || !Model::MirrorFromRay(p, v.data(), m.data()) ||
         m.x() * m.x() + m.y() * m.y() > rim2) {

@@ -1,6 +1,10 @@
 // Epipolar conics and epipoles between two central catadioptric cameras (the paper's §4).
 // The epipolar plane of u1 has the normal n2 = E x1 in F2 (Eq. 31); its image in camera 2 is
 // the conic A2 with u2^T A2 u2 = 0 (Eq. 27), returned symmetric with unit Frobenius norm.
+//
+// Lens distortion (camera.h): u1, the epipoles and the arcs are real (distorted) pixels; the
+// conic A2 is the paper's exact conic in camera 2's undistorted pixels (a distorted image of a
+// conic is no conic), so measure a real pixel u2 against it after Camera::UndistortPixel.
 #pragma once
 
 #include <Eigen/Core>
@@ -30,8 +34,8 @@ class PlaneConicMap {
   Eigen::Matrix<double, 6, 9> G_;
 };
 
-// The epipolar conic in image 2 of pixel u1 in image 1. NaN where u1 is not imaged or is an
-// epipole (its epipolar plane is undefined).
+// The epipolar conic, in image 2's undistorted pixels, of the real pixel u1 in image 1. NaN
+// where u1 is not imaged or is an epipole (its epipolar plane is undefined).
 Eigen::Matrix3d EpipolarConic(const Eigen::Matrix3d& E, const Eigen::Vector2d& u1,
                               const Camera& cam1, const Camera& cam2);
 // Batched: row i holds conic i row-major (9 values); `out` has room for u1.rows() * 9 values.
@@ -43,14 +47,16 @@ ConicRows EpipolarConics(const Eigen::Matrix3d& E, const Eigen::Ref<const RowMat
 // The two epipoles of each image: rows are the images of the directions +d and -d, where d is
 // the null vector of E for that image (right: t, for image 1; left: R t, for image 2) with its
 // largest component made positive. E fixes d only up to sign, so which row is the other camera's
-// centre is not known from E alone. NaN rows where a direction is not imaged.
+// centre is not known from E alone. Real pixels; NaN rows where a direction is not imaged.
 struct Epipoles {
   Eigen::Matrix2d image1;
   Eigen::Matrix2d image2;
 };
 Epipoles ComputeEpipoles(const Eigen::Matrix3d& E, const Camera& cam1, const Camera& cam2);
 
-// A polyline (NaN rows separate pieces) along the epipolar conic of u1 in image 2.
+// A polyline (NaN rows separate pieces, real pixels) along the epipolar conic of u1 in image 2:
+// the images of directions on the epipolar plane, so under distortion it follows the distorted
+// curve, not the conic matrix.
 // With the motion it is the physical arc: the images of X2 = R (s d1 - t), s in (0, inf), from
 // the epipole of camera 1's centre (s -> 0) to the image of R d1 (s -> inf), kept where imaged.
 // Without it (E fixes the motion only up to four choices) it is the imaged part of the whole

@@ -100,6 +100,61 @@ TEST_P(ModelPairTest, PhysicalArcRunsFromTheEpipoleTowardsTheMatch) {
   }
 }
 
+// Distorted cameras: the conic is exact in the undistorted pixels, so a correspondence and the
+// epipoles (real pixels) lie on it once undistorted, the arc (real pixels) follows the distorted
+// curve, and the real pixel itself is off the conic by about the distortion.
+class DistortedPairTest : public ::testing::TestWithParam<std::tuple<int, int>> {
+ protected:
+  static Camera Distorted(int id) {
+    const Camera cam = testing::TestCamera(static_cast<ModelId>(id));
+    return testing::WithDistortion(cam, testing::TestDistortion(cam.model()));
+  }
+  Camera cam1_ = Distorted(std::get<0>(GetParam()));
+  Camera cam2_ = Distorted(std::get<1>(GetParam()));
+};
+
+INSTANTIATE_TEST_SUITE_P(AllModels, DistortedPairTest,
+                         ::testing::Combine(::testing::Range(0, 4), ::testing::Range(0, 4)));
+
+Eigen::Vector2d Undistorted(const Camera& cam, const Eigen::Vector2d& u) {
+  Eigen::Vector2d out;
+  EXPECT_TRUE(cam.UndistortPixel(u, &out)) << u.transpose();
+  return out;
+}
+
+TEST_P(DistortedPairTest, ConicsAreExactInUndistortedPixelsAndArcsInRealOnes) {
+  SceneOptions options;
+  options.num_points = 40;
+  options.seed = testing::SeedFromTestName();
+  const SyntheticScene scene = MakeSyntheticScene(cam1_, cam2_, TestMotion(), options);
+  const Eigen::Matrix3d E = EssentialFromMotion(scene.motion.R, scene.motion.t);
+  const ConicRows conics2 = EpipolarConics(E, scene.u1_true, cam1_, cam2_);
+  const Epipoles epipoles = ComputeEpipoles(E, cam1_, cam2_);
+  double largest_real_offset = 0.0;
+  int arcs_checked = 0;
+  for (Eigen::Index i = 0; i < scene.X1.rows(); ++i) {
+    const Eigen::Matrix3d A2 = Row(conics2, i);
+    ASSERT_TRUE(A2.allFinite()) << "point " << i;
+    const Eigen::Vector2d u2 = scene.u2_true.row(i).transpose();
+    EXPECT_LT(Distance(A2, Undistorted(cam2_, u2)), kOnConicPx) << "point " << i;
+    largest_real_offset = std::max(largest_real_offset, Distance(A2, u2));
+    for (int k = 0; k < 2; ++k) {
+      if (!epipoles.image2.row(k).allFinite()) continue;
+      EXPECT_LT(Distance(A2, Undistorted(cam2_, epipoles.image2.row(k))), kOnConicPx);
+    }
+    const RowMatrixX2d arc =
+        EpipolarArc(E, scene.u1_true.row(i), cam1_, cam2_, scene.motion, /*samples=*/64);
+    for (Eigen::Index j = 0; j < arc.rows(); ++j) {
+      if (!arc.row(j).allFinite()) continue;
+      EXPECT_LT(Distance(A2, Undistorted(cam2_, arc.row(j))), kOnConicPx) << "arc point " << j;
+      ++arcs_checked;
+    }
+  }
+  EXPECT_GT(arcs_checked, 100);
+  // The test is not vacuous: real pixels are measurably off the undistorted conic.
+  EXPECT_GT(largest_real_offset, 0.5) << "the distortion does not move the pixels off the conic";
+}
+
 TEST(EpipolarConic, PlaneThroughMirrorAxisIsADoubleLineThroughTheAxisImage) {
   for (int model = 0; model < 4; ++model) {
     const Camera cam = testing::TestCamera(static_cast<ModelId>(model));

@@ -7,7 +7,13 @@
 //   mirror point m             --RayFromMirror-->    camera ray r, in F, from the camera centre
 //   camera ray v               --MirrorFromRay-->    mirror point m (back-projection)
 // For the perspective models r is the direction m - F'; for the orthographic and unified models
-// it is the normalised point (x, y, 1). The lens (K, Rc) maps r to pixels: u ~ K Rc r.
+// it is the normalised point (x, y, 1). The lens (K, Rc, distortion) maps r to pixels: with
+// c = Rc r (the ray in the lens frame) and w = (c_x, c_y) / c_z, the radial-tangential
+// distortion (lens_distortion.h) acts on the dimensionless w / LensScale and u = K [w_d; 1].
+// LensScale is 1 for the perspective and unified models; for the orthographic (parabolic)
+// camera w is in mm and LensScale is b, so its distortion acts on m / b, which is exactly the
+// unified (xi = 1) coordinate of the same ray (calib/model_conversion.h): the coefficients carry
+// over unchanged between the two models.
 // Each kernel returns false where the point is not imaged; it then leaves its output untouched.
 //
 // The roots below are derived, not copied: the paper prints sqrt(|v|) for |v| in Eqs. 12 and 21
@@ -30,9 +36,15 @@ struct HyperbolicModel {
   static constexpr ModelId kId = ModelId::kHyperbolic;
   static constexpr std::string_view kName = "hyperbolic";
   static constexpr int kNumParams = 2;  // a, b (mm)
+  static constexpr std::array<std::string_view, kNumParams> kParamNames = {"a_mm", "b_mm"};
   static constexpr double kBearingSign = 1.0;
   static constexpr int kPlaneConicDegree = 2;
   static constexpr bool kPerspective = true;
+
+  template <typename T>
+  static T LensScale(const T*) {
+    return T(1);
+  }
 
   template <typename T>
   static T Eccentricity(const T* p) {
@@ -101,9 +113,15 @@ struct EllipticModel {
   static constexpr ModelId kId = ModelId::kElliptic;
   static constexpr std::string_view kName = "elliptic";
   static constexpr int kNumParams = 2;  // a, b (mm)
+  static constexpr std::array<std::string_view, kNumParams> kParamNames = {"a_mm", "b_mm"};
   static constexpr double kBearingSign = -1.0;
   static constexpr int kPlaneConicDegree = 2;
   static constexpr bool kPerspective = true;
+
+  template <typename T>
+  static T LensScale(const T*) {
+    return T(1);
+  }
 
   template <typename T>
   static T Eccentricity(const T* p) {
@@ -167,9 +185,16 @@ struct ParabolicModel {
   static constexpr ModelId kId = ModelId::kParabolic;
   static constexpr std::string_view kName = "parabolic";
   static constexpr int kNumParams = 1;  // b (mm)
+  static constexpr std::array<std::string_view, kNumParams> kParamNames = {"b_mm"};
   static constexpr double kBearingSign = 1.0;
   static constexpr int kPlaneConicDegree = 1;
   static constexpr bool kPerspective = false;
+
+  // The orthographic lens sees mm: its distortion acts on (x, y) / b.
+  template <typename T>
+  static T LensScale(const T* p) {
+    return p[0];
+  }
 
   // lambda = b / (|X| - z) (Eq. 8); near +z the difference cancels and b (|X| + z) / r^2 is used.
   template <typename T>
@@ -226,9 +251,15 @@ struct UnifiedModel {
   static constexpr ModelId kId = ModelId::kUnified;
   static constexpr std::string_view kName = "unified";
   static constexpr int kNumParams = 1;  // xi
+  static constexpr std::array<std::string_view, kNumParams> kParamNames = {"xi"};
   static constexpr double kBearingSign = 1.0;
   static constexpr int kPlaneConicDegree = 2;
   static constexpr bool kPerspective = false;
+
+  template <typename T>
+  static T LensScale(const T*) {
+    return T(1);
+  }
 
   // The projection is one-to-one on z_s > -min(xi, 1/xi); beyond it points are not imaged.
   template <typename T>

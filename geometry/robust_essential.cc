@@ -224,13 +224,19 @@ std::optional<RobustEssential> EstimateEssentialRansac(const Eigen::Ref<const Ro
   CheckFinite(u1, "u1");
   CheckFinite(u2, "u2");
 
-  // Pairs with a pixel off the mirror cannot vote; they stay outliers.
+  // Pairs with a pixel off the mirror cannot vote; they stay outliers. The conics are exact in
+  // undistorted pixels (epipolar.h), so a distorted camera's pixels are scored there.
   Observations obs;
   std::vector<Eigen::Vector3d> b1, b2;
+  std::vector<Eigen::Vector2d> p1, p2;
   for (Eigen::Index i = 0; i < u1.rows(); ++i) {
     Eigen::Vector3d d1, d2;
-    if (cam1.Bearing(u1.row(i).transpose(), &d1) && cam2.Bearing(u2.row(i).transpose(), &d2)) {
-      b1.push_back(d1), b2.push_back(d2), obs.index.push_back(i);
+    Eigen::Vector2d q1, q2;
+    if (cam1.Bearing(u1.row(i).transpose(), &d1) && cam2.Bearing(u2.row(i).transpose(), &d2) &&
+        cam1.UndistortPixel(u1.row(i).transpose(), &q1) &&
+        cam2.UndistortPixel(u2.row(i).transpose(), &q2)) {
+      b1.push_back(d1), b2.push_back(d2), p1.push_back(q1), p2.push_back(q2);
+      obs.index.push_back(i);
     }
   }
   const Eigen::Index n = static_cast<Eigen::Index>(obs.index.size());
@@ -238,7 +244,7 @@ std::optional<RobustEssential> EstimateEssentialRansac(const Eigen::Ref<const Ro
   obs.x1.resize(n, 3), obs.x2.resize(n, 3), obs.u1.resize(n, 2), obs.u2.resize(n, 2);
   for (Eigen::Index k = 0; k < n; ++k) {
     obs.x1.row(k) = b1[k], obs.x2.row(k) = b2[k];
-    obs.u1.row(k) = u1.row(obs.index[k]), obs.u2.row(k) = u2.row(obs.index[k]);
+    obs.u1.row(k) = p1[k], obs.u2.row(k) = p2[k];
   }
 
   const Scorer scorer(obs, cam1, cam2, options.threshold_px);

@@ -13,6 +13,8 @@
 // far: a bad hypothesis costs ~10 pairs instead of ~half of them.
 // The best model is polished by fits on the pairs within a threshold shrinking from 2x to 1x.
 // The motion is then chosen among the four decompositions of E by the vote on positive depth.
+// A distorted camera's pixels are scored in its undistorted pixels, where the conics are exact
+// (epipolar.h); the distances differ from real pixels by the distortion's local scale (a few %).
 #pragma once
 
 #include <Eigen/Core>

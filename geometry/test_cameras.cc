@@ -39,6 +39,24 @@ Camera TestCamera(ModelId id) {
   return VisitModel(id, [](auto model) { return MakeTestCamera<decltype(model)>(); });
 }
 
+RadTan TestDistortion(ModelId id) {
+  switch (id) {
+    case ModelId::kHyperbolic:  // |w| <= 0.38: ~17 px at the rim
+      return {-0.25, 0.08, 1e-3, -2e-3};
+    case ModelId::kElliptic:  // |w| <= 0.91: ~45 px at the edge
+      return {-0.12, 0.02, 5e-4, 1e-3};
+    case ModelId::kParabolic:  // |w| / b <= 2: ~40 px at the rim
+      return {-0.03, 0.002, 3e-4, -2e-4};
+    case ModelId::kUnified:
+      break;
+  }
+  return {-0.3, 0.02, 1e-3, -5e-4};  // fold at r^2 = 1.30
+}
+
+Camera WithDistortion(const Camera& c, const RadTan& distortion) {
+  return MakeCamera(c.model(), c.mirror_params(), c.K(), c.Rc(), c.rim_radius(), distortion);
+}
+
 std::uint64_t SeedFromTestName() {
   const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
   return std::hash<std::string>{}(std::string(info->test_suite_name()) + "." + info->name());

@@ -28,6 +28,16 @@ Camera MakeTestCamera() {
 
 Camera TestCamera(ModelId id);
 
+// The same cameras with a lens distortion of their size: tens of pixels at the image's edge,
+// tangential terms of the order real lenses fit. The unified one has a radial fold inside its
+// image (r = 1.14), so that the lens's field ends inside the view.
+RadTan TestDistortion(ModelId id);
+Camera WithDistortion(const Camera& camera, const RadTan& distortion);
+template <typename Model>
+Camera MakeDistortedTestCamera() {
+  return WithDistortion(MakeTestCamera<Model>(), TestDistortion(Model::kId));
+}
+
 // A seed from the running test's name, printed by the caller on failure.
 std::uint64_t SeedFromTestName();
 
