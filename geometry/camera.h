@@ -18,9 +18,11 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <Eigen/LU>
 #include <limits>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "geometry/lens_distortion.h"
@@ -133,15 +135,19 @@ bool Camera::RayFromPixel(const Eigen::Matrix<T, 2, 1>& u, Eigen::Matrix<T, 3, 1
   const Eigen::Matrix<T, 2, 1> w_d = n.template head<2>() / n.z();
   Eigen::Vector2d w0;
   if (!UndistortLens(Eigen::Vector2d(ValueOf(w_d.x()), ValueOf(w_d.y())), &w0)) return false;
-  // w = w0 - J^-1 (D(w0) - w_d): the value stays w0 (D(w0) = w_d to rounding), the derivative
-  // is J^-1 dw_d. J is the Jacobian of the scaled distortion, which equals the unscaled one at
-  // w0 / scale.
-  Eigen::Vector2d at_w0;
-  DistortScaled(distortion_.data(), lens_scale_, w0.x(), w0.y(), &at_w0.x(), &at_w0.y());
-  const Eigen::Matrix2d J_inv =
-      DistortJacobian(distortion_.data(), w0.x() / lens_scale_, w0.y() / lens_scale_).inverse();
-  const Eigen::Matrix<T, 2, 1> w = w0.cast<T>() - J_inv.cast<T>() * (at_w0.cast<T>() - w_d);
-  *v = Rc_.transpose().cast<T>() * Eigen::Matrix<T, 3, 1>(w.x(), w.y(), T(1));
+  if constexpr (std::is_same_v<T, double>) {
+    *v = Rc_.transpose() * w0.homogeneous();
+  } else {
+    // w = w0 - J^-1 (D(w0) - w_d): the value stays w0 (D(w0) = w_d to rounding), the
+    // derivative is J^-1 dw_d. J is the Jacobian of the scaled distortion, which equals the
+    // unscaled one at w0 / scale.
+    Eigen::Vector2d at_w0;
+    DistortScaled(distortion_.data(), lens_scale_, w0.x(), w0.y(), &at_w0.x(), &at_w0.y());
+    const Eigen::Matrix2d J_inv =
+        DistortJacobian(distortion_.data(), w0.x() / lens_scale_, w0.y() / lens_scale_).inverse();
+    const Eigen::Matrix<T, 2, 1> w = w0.cast<T>() - J_inv.cast<T>() * (at_w0.cast<T>() - w_d);
+    *v = Rc_.transpose().cast<T>() * Eigen::Matrix<T, 3, 1>(w.x(), w.y(), T(1));
+  }
   return true;
 }
 

@@ -109,9 +109,10 @@ inline bool Undistort(const double* d, double x_d, double y_d, double* x, double
   for (int k = 0; k < kMaxIterations; ++k) {
     const Eigen::Vector2d step = DistortJacobian(d, p.x(), p.y()).inverse() * f;
     if (!step.allFinite()) return false;
-    // Converged: the step is at rounding, or the residual is (near the fold the Jacobian is
-    // nearly singular and the last steps swing by a few ulps about the root).
-    if (step.norm() <= 1e-15 * (1.0 + p.norm()) || f.norm() <= 1e-15 * (1.0 + target.norm())) {
+    // Converged: the step is at rounding, or the residual is at its floor of a few ulps (near
+    // the fold the Jacobian is nearly singular and the last steps swing about the root).
+    constexpr double kUlp = std::numeric_limits<double>::epsilon();
+    if (step.norm() <= 1e-15 * (1.0 + p.norm()) || f.norm() <= 2.0 * kUlp * (1.0 + target.norm())) {
       if (f.norm() > 1e-12 * (1.0 + target.norm())) return false;  // stalled, not a root
       *x = p.x();
       *y = p.y();
