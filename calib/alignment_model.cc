@@ -44,6 +44,7 @@ MisplacedCamera::MisplacedCamera(const Camera& nominal, const Misplacement& misp
       tilt.norm() > 0.0 ? Eigen::AngleAxisd(tilt.norm(), tilt.normalized()).toRotationMatrix()
                         : Eigen::Matrix3d::Identity();
   KR_ = nominal.K() * R * nominal.Rc();
+  R_lens_ = R * nominal.Rc();
 }
 
 Eigen::Vector3d MisplacedCamera::MirrorAt(double x, double y, Eigen::Vector3d* normal) const {
@@ -58,6 +59,8 @@ Eigen::Vector3d MisplacedCamera::Reflected(double x, double y) const {
 }
 
 bool MisplacedCamera::PixelFromMirror(const Eigen::Vector3d& m, Eigen::Vector2d* u) const {
+  // The lens's own distortion, if it has one, acts in its frame (camera.h).
+  if (nominal_.has_distortion()) return nominal_.PixelFromLensRay(R_lens_ * (m - center_), u);
   const Eigen::Vector3d h = KR_ * (m - center_);
   if (!(h.z() > 0.0)) return false;
   *u = h.head<2>() / h.z();

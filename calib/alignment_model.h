@@ -3,7 +3,8 @@
 // about x and y on top of the nominal Rc. Off F' the system has no single viewpoint, so a
 // scene direction is projected by finding the mirror point whose reflection of the ray from C
 // leaves along that direction: a 2-D Newton solve on the mirror's (x, y), started from the
-// central (offset-free) mirror point. Pixels: u ~ K R(tilt) Rc (m - C).
+// central (offset-free) mirror point. Pixels: u ~ K R(tilt) Rc (m - C), through the nominal
+// lens's distortion when it has one.
 #pragma once
 
 #include <Eigen/Core>
@@ -44,7 +45,8 @@ class MisplacedCamera {
   bool hyperbolic_;
   double rim_z_;
   Eigen::Vector3d center_;
-  Eigen::Matrix3d KR_;  // K R(tilt) Rc
+  Eigen::Matrix3d KR_;      // K R(tilt) Rc
+  Eigen::Matrix3d R_lens_;  // R(tilt) Rc: frame F -> the lens frame
 };
 
 }  // namespace omnipolar

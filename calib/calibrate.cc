@@ -67,7 +67,7 @@ BoardView CleanView(const BoardView& view, int index) {
 UnifiedCamera StartCamera(const std::vector<BoardView>& views, const CalibrationOptions& o) {
   if (!o.initial) return SearchUnifiedStart(views, o.image_width, o.image_height);
   if (o.initial->model() == ModelId::kUnified) {
-    return UnifiedCamera(o.initial->mirror_params()[0], o.initial->K());
+    return UnifiedCamera(o.initial->mirror_params()[0], o.initial->K(), o.initial->distortion());
   }
   IntrinsicParams p = IntrinsicsOf(*o.initial);
   p[kTiltX] = p[kTiltY] = 0.0;

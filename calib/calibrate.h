@@ -63,8 +63,8 @@ struct BoardView {
 };
 
 struct CalibrationResult {
-  Camera camera = UnifiedCamera(1.0, Eigen::Matrix3d::Identity());  // no distortion in it
-  Eigen::Vector4d distortion = Eigen::Vector4d::Zero();             // k1, k2, p1, p2
+  Camera camera = UnifiedCamera(1.0, Eigen::Matrix3d::Identity());  // with its distortion
+  Eigen::Vector4d distortion = Eigen::Vector4d::Zero();  // k1, k2, p1, p2: camera.distortion()
   double rms_px = 0.0;  // over every corner of the used views, without the robust loss
   // One entry per input view; NaN / nullopt for rejected views.
   std::vector<double> per_view_rms_px;

@@ -74,8 +74,9 @@ FitCandidate FitFrom(IntrinsicParams intrinsics, std::vector<PoseParams> poses,
       }
     }
     const Camera fitted = CameraFromIntrinsics(ModelId::kUnified, intrinsics);
-    const MirrorEquivalent mirror = MirrorFromUnified(
-        UnifiedCamera(intrinsics[kMirror0], fitted.K()), model, MirrorScale(options));
+    const MirrorEquivalent mirror =
+        MirrorFromUnified(UnifiedCamera(intrinsics[kMirror0], fitted.K(), fitted.distortion()),
+                          model, MirrorScale(options));
     intrinsics = IntrinsicsOf(mirror.camera);
     for (PoseParams& pose : poses) pose = MirrorPose(pose, mirror.mirror_from_unified);
   }

@@ -25,6 +25,7 @@ IntrinsicParams IntrinsicsOf(const Camera& camera) {
   ceres::RotationMatrixToAngleAxis(camera.Rc().data(), aa);
   p[kTiltX] = aa[0];
   p[kTiltY] = aa[1];
+  for (int k = 0; k < 4; ++k) p[kK1 + k] = camera.distortion()[k];
   return p;
 }
 
@@ -34,17 +35,18 @@ Camera CameraFromIntrinsics(ModelId model, const IntrinsicParams& p, double rim_
   const double tilt[3] = {p[kTiltX], p[kTiltY], 0.0};
   Eigen::Matrix3d Rc;
   ceres::AngleAxisToRotationMatrix(tilt, Rc.data());
+  const RadTan d = {p[kK1], p[kK2], p[kP1], p[kP2]};
   switch (model) {
     case ModelId::kHyperbolic:
-      return HyperbolicCamera(p[kMirror0], p[kMirror1], K, Rc, rim_radius);
+      return HyperbolicCamera(p[kMirror0], p[kMirror1], K, Rc, rim_radius, d);
     case ModelId::kElliptic:
-      return EllipticCamera(p[kMirror0], p[kMirror1], K, Rc, rim_radius);
+      return EllipticCamera(p[kMirror0], p[kMirror1], K, Rc, rim_radius, d);
     case ModelId::kParabolic:  // a turn about the axis is a board pose: Rc = I
-      return ParabolicCamera(p[kMirror0], K, Eigen::Matrix3d::Identity(), rim_radius);
+      return ParabolicCamera(p[kMirror0], K, Eigen::Matrix3d::Identity(), rim_radius, d);
     case ModelId::kUnified:
       break;
   }
-  return UnifiedCamera(p[kMirror0], K);
+  return UnifiedCamera(p[kMirror0], K, d);
 }
 
 std::vector<std::optional<PoseParams>> LinearPoses(const Camera& camera,

@@ -10,8 +10,8 @@
 
 namespace omnipolar {
 
-IntrinsicParams IntrinsicsOf(const Camera& camera);  // K, mirror parameters, tilt; no distortion
-// The camera of these intrinsics (distortion left out); rim_radius passed through.
+IntrinsicParams IntrinsicsOf(const Camera& camera);  // K, mirror parameters, tilt, distortion
+// The camera of these intrinsics, with their distortion; rim_radius passed through.
 Camera CameraFromIntrinsics(ModelId model, const IntrinsicParams& intrinsics,
                             double rim_radius = kNoRim);
 

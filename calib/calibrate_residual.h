@@ -3,13 +3,17 @@
 //
 // Image formation: X = R(pose) X_board + t, m = MirrorFromScene(X), r = RayFromMirror(m),
 // r_c = Rc r with Rc = exp([tilt_x, tilt_y, 0]) (a turn about the axis is absorbed by the board
-// poses), x = r_c / r_c.z, then OpenCV's radial-tangential distortion (k1, k2, p1, p2) on x and
-// u = [fx s cx; 0 fy cy] x_d. For the unified model this is cv::omnidir's projection exactly.
+// poses), w = r_c / r_c.z, then OpenCV's radial-tangential distortion (k1, k2, p1, p2) on
+// w / LensScale (the lens of camera.h: 1, or b for the parabolic camera) and
+// u = [fx s cx; 0 fy cy] w_d. For the unified model this is cv::omnidir's projection exactly; for
+// every model it is Camera::Project of CameraFromIntrinsics (calibrate_init.h).
 #pragma once
 
 #include <ceres/rotation.h>
 
 #include <Eigen/Core>
+
+#include "geometry/lens_distortion.h"
 
 namespace omnipolar {
 
@@ -51,12 +55,9 @@ struct BoardCornerResidual {
     T rc[3];
     ceres::AngleAxisRotatePoint(tilt, r, rc);
     if (!(rc[2] > T(0))) return false;
-    const T x = rc[0] / rc[2], y = rc[1] / rc[2];
-    const T r2 = x * x + y * y;
-    const T radial = T(1) + intrinsics[kK1] * r2 + intrinsics[kK2] * r2 * r2;
-    const T p1 = intrinsics[kP1], p2 = intrinsics[kP2];
-    const T xd = x * radial + T(2) * p1 * x * y + p2 * (r2 + T(2) * x * x);
-    const T yd = y * radial + p1 * (r2 + T(2) * y * y) + T(2) * p2 * x * y;
+    T xd, yd;
+    DistortScaled(intrinsics + kK1, Model::LensScale(mirror), rc[0] / rc[2], rc[1] / rc[2], &xd,
+                  &yd);
     residual[0] = intrinsics[kFx] * xd + intrinsics[kSkew] * yd + intrinsics[kCx] - corner_px_.x();
     residual[1] = intrinsics[kFy] * yd + intrinsics[kCy] - corner_px_.y();
     return true;

@@ -6,6 +6,14 @@
 #include "geometry/check.h"
 
 namespace omnipolar {
+namespace {
+
+// The coefficients on x' of a distortion d on x = sigma x'.
+RadTan DistortionInScaledCoordinates(const RadTan& d, double sigma) {
+  return {d[0] * sigma * sigma, d[1] * sigma * sigma * sigma * sigma, d[2] * sigma, d[3] * sigma};
+}
+
+}  // namespace
 
 Eigen::Matrix3d ReflectionToUnified(ModelId model) {
   if (model == ModelId::kElliptic) return -Eigen::Matrix3d::Identity();
@@ -47,7 +55,10 @@ UnifiedEquivalent UnifiedFromMirror(const Camera& mirror) {
   }
   const UnifiedShape shape = UnifiedShapeOf(mirror.model(), mirror.mirror_params().data());
   const Eigen::Matrix3d K = mirror.K() * Eigen::Vector3d(shape.s, shape.s, 1.0).asDiagonal();
-  return {UnifiedCamera(shape.xi, K), ReflectionToUnified(mirror.model()) * Rc};
+  // The lens's normalised coordinates are sigma times the unified ones.
+  const double sigma = shape.s / mirror.lens_scale();
+  return {UnifiedCamera(shape.xi, K, DistortionInScaledCoordinates(mirror.distortion(), sigma)),
+          ReflectionToUnified(mirror.model()) * Rc};
 }
 
 MirrorEquivalent MirrorFromUnified(const UnifiedCamera& unified, ModelId model, double scale_mm) {
@@ -57,13 +68,19 @@ MirrorEquivalent MirrorFromUnified(const UnifiedCamera& unified, ModelId model, 
     return unified.K() * Eigen::Vector3d(1.0 / s, 1.0 / s, 1.0).asDiagonal();
   };
   const Eigen::Matrix3d D = ReflectionToUnified(model);  // its own inverse
+  // The mirror lens's normalised coordinates are sigma times the unified ones (1 parabolic).
+  const auto lens = [&](double sigma) {
+    return DistortionInScaledCoordinates(unified.distortion(), 1.0 / sigma);
+  };
   if (model == ModelId::kParabolic) {
     if (!(std::abs(xi - 1.0) <= 1e-12)) {
       std::ostringstream out;
       out << "a parabolic mirror is xi = 1 exactly, got xi = " << xi;
       ThrowInvalid(out.str());
     }
-    return {ParabolicCamera(scale_mm, K_mirror(scale_mm)), D};
+    return {ParabolicCamera(scale_mm, K_mirror(scale_mm), Eigen::Matrix3d::Identity(), kNoRim,
+                            lens(1.0)),
+            D};
   }
   if (model != ModelId::kHyperbolic && model != ModelId::kElliptic) {
     ThrowInvalid("MirrorFromUnified needs a mirror model, got the unified model");
@@ -82,8 +99,11 @@ MirrorEquivalent MirrorFromUnified(const UnifiedCamera& unified, ModelId model, 
       model == ModelId::kHyperbolic ? 2.0 * q * (1.0 + q) / (xi * xi) : 2.0 * q / (1.0 + q);
   const double b = a * std::sqrt(t);
   const double s = model == ModelId::kHyperbolic ? t / (2.0 + t) : t / (2.0 - t);
-  if (model == ModelId::kHyperbolic) return {HyperbolicCamera(a, b, K_mirror(s)), D};
-  return {EllipticCamera(a, b, K_mirror(s)), D};
+  const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
+  if (model == ModelId::kHyperbolic) {
+    return {HyperbolicCamera(a, b, K_mirror(s), I, kNoRim, lens(s)), D};
+  }
+  return {EllipticCamera(a, b, K_mirror(s), I, kNoRim, lens(s)), D};
 }
 
 }  // namespace omnipolar

@@ -1,7 +1,7 @@
 // Exact conversion between a physical mirror camera with an aligned lens and the unified sphere
-// model (UnifiedCamera, OpenCV omnidir without distortion), after Geyer & Daniilidis (2000) and
-// Barreto & Araujo (2001): every central catadioptric camera is a sphere projection from
-// (0, 0, -xi) followed by a linear map of the image.
+// model (UnifiedCamera, OpenCV omnidir), after Geyer & Daniilidis (2000) and Barreto & Araujo
+// (2001): every central catadioptric camera is a sphere projection from (0, 0, -xi) followed by
+// a linear map of the image.
 //
 // Derived for this code's conventions (mirror_models.h), with d = X/|X| the scene direction in F:
 //   hyperbolic  x = b^2 d_x / (2ea + (2a^2 + b^2) d'_z)  ->  xi = 2ea / (2a^2 + b^2),
@@ -20,6 +20,11 @@
 // The frame change d' = D d is a reflection (det D = -1): a mirror reverses handedness, and a
 // unified camera with positive focal lengths is an unreflected projection. For planar boards
 // this does not show (a board pose R maps to D R diag(1, 1, -1), again a rotation).
+//
+// Lens distortion carries over exactly: the mirror lens's normalised coordinates (camera.h: w /
+// LensScale) are sigma times the unified ones, sigma = s for the perspective mirrors and 1 for
+// the parabolic one (its LensScale is b = s), so radial-tangential coefficients (k1, k2, p1, p2)
+// of the mirror lens are (k1 sigma^2, k2 sigma^4, p1 sigma, p2 sigma) of the unified camera.
 //
 // Only the mirror's shape is observable from images: a (or b, parabolic) sets the scale and is
 // chosen by the caller (`scale_mm`).

@@ -16,8 +16,9 @@ std::optional<BearingObservation> ObserveBearing(const Camera& cam, const Eigen:
   // Camera::Bearing owns the validity checks (sheet, rim); the Jets only differentiate it.
   if (!cam.Bearing(u, &o.bearing)) return std::nullopt;
   using Jet = ceres::Jet<double, 2>;
-  const Eigen::Matrix<Jet, 3, 1> pixel(Jet(u.x(), 0), Jet(u.y(), 1), Jet(1.0));
-  const Eigen::Matrix<Jet, 3, 1> ray = cam.RayFromPixelMatrix().cast<Jet>() * pixel;
+  const Eigen::Matrix<Jet, 2, 1> pixel(Jet(u.x(), 0), Jet(u.y(), 1));
+  Eigen::Matrix<Jet, 3, 1> ray;  // through the lens distortion, if any
+  if (!cam.RayFromPixel(pixel, &ray)) return std::nullopt;
   std::vector<Jet> params(cam.mirror_params().begin(), cam.mirror_params().end());
   Eigen::Matrix<Jet, 3, 1> m;
   const auto [hit, sign] = VisitModel(cam.model(), [&](auto model) {

@@ -24,8 +24,10 @@ struct BearingObservation {
   Eigen::Matrix<double, 3, 2> jacobian;
 };
 
-// Bearing and Jacobian at pixel u, the Jacobian by automatic differentiation through the mirror
-// model (Jets through mirror_models.h). None where u is not on the mirror.
+// Bearing and Jacobian at the real pixel u, the Jacobian by automatic differentiation through
+// the lens distortion and the mirror model (Jets through Camera::RayFromPixel and
+// mirror_models.h), so that the Sampson error is in the image's real pixels. None where u is not
+// on the mirror.
 std::optional<BearingObservation> ObserveBearing(const Camera& cam, const Eigen::Vector2d& u);
 
 // The Sampson error (px, signed) of one pair under E = R [t]x, for any scalar T (Ceres Jets).

@@ -1,5 +1,6 @@
 #include "pipeline/refine_sampson.h"
 
+#include <ceres/jet.h>
 #include <gtest/gtest.h>
 
 #include "geometry/essential.h"
@@ -24,29 +25,62 @@ constexpr ModelId kModels[] = {ModelId::kHyperbolic, ModelId::kElliptic, ModelId
                                ModelId::kUnified};
 
 // The autodiff Jacobian against central differences of Camera::Bearing, over the whole mirror.
+void ExpectJacobianMatchesDifferences(const Camera& cam) {
+  const SyntheticScene scene = NoiseFreeScene(cam, cam, 200);
+  // Step 1e-3 px: the truncation error (h^2/6 |b'''|) and the rounding (1e-16 / h) are both
+  // below 1e-9 of |J| here; 1e-6 relative leaves room for the steeper rim of each mirror.
+  constexpr double kStepPx = 1e-3, kRelTolerance = 1e-6;
+  for (Eigen::Index i = 0; i < scene.u1.rows(); ++i) {
+    const Eigen::Vector2d u = scene.u1.row(i).transpose();
+    const auto o = ObserveBearing(cam, u);
+    ASSERT_TRUE(o) << cam.model_name() << " row " << i;
+    Eigen::Vector3d b;
+    ASSERT_TRUE(cam.Bearing(u, &b));
+    EXPECT_LT((o->bearing - b).norm(), 1e-15);
+    Eigen::Matrix<double, 3, 2> numeric;
+    for (int k = 0; k < 2; ++k) {
+      Eigen::Vector3d plus, minus;
+      ASSERT_TRUE(cam.Bearing(u + kStepPx * Eigen::Vector2d::Unit(k), &plus));
+      ASSERT_TRUE(cam.Bearing(u - kStepPx * Eigen::Vector2d::Unit(k), &minus));
+      numeric.col(k) = (plus - minus) / (2 * kStepPx);
+    }
+    EXPECT_LT((o->jacobian - numeric).norm(), kRelTolerance * numeric.norm())
+        << cam.model_name() << " at " << u.transpose();
+  }
+}
+
+// Without and with lens distortion: with it the Jets pass through the Newton undistortion
+// (Camera::RayFromPixel), whose derivative is the inverse of the distortion's Jacobian.
 TEST(RefineSampson, BearingJacobianMatchesCentralDifferences) {
+  for (const bool distorted : {false, true}) {
+    for (const ModelId id : kModels) {
+      const Camera plain = testing::TestCamera(id);
+      const Camera cam =
+          distorted ? testing::WithDistortion(plain, testing::TestDistortion(id)) : plain;
+      SCOPED_TRACE(distorted ? "distorted" : "undistorted");
+      ExpectJacobianMatchesDifferences(cam);
+    }
+  }
+}
+
+// The Jet and the double evaluations of the lens agree: the same ray to rounding.
+TEST(RefineSampson, JetRayIsTheDoubleRay) {
+  using Jet = ceres::Jet<double, 2>;
   for (const ModelId id : kModels) {
-    const Camera cam = testing::TestCamera(id);
-    const SyntheticScene scene = NoiseFreeScene(cam, cam, 200);
-    // Step 1e-3 px: the truncation error (h^2/6 |b'''|) and the rounding (1e-16 / h) are both
-    // below 1e-9 of |J| here; 1e-6 relative leaves room for the steeper rim of each mirror.
-    constexpr double kStepPx = 1e-3, kRelTolerance = 1e-6;
+    const Camera cam =
+        testing::WithDistortion(testing::TestCamera(id), testing::TestDistortion(id));
+    const SyntheticScene scene = NoiseFreeScene(cam, cam, 100);
     for (Eigen::Index i = 0; i < scene.u1.rows(); ++i) {
       const Eigen::Vector2d u = scene.u1.row(i).transpose();
-      const auto o = ObserveBearing(cam, u);
-      ASSERT_TRUE(o) << cam.model_name() << " row " << i;
-      Eigen::Vector3d b;
-      ASSERT_TRUE(cam.Bearing(u, &b));
-      EXPECT_LT((o->bearing - b).norm(), 1e-15);
-      Eigen::Matrix<double, 3, 2> numeric;
-      for (int k = 0; k < 2; ++k) {
-        Eigen::Vector3d plus, minus;
-        ASSERT_TRUE(cam.Bearing(u + kStepPx * Eigen::Vector2d::Unit(k), &plus));
-        ASSERT_TRUE(cam.Bearing(u - kStepPx * Eigen::Vector2d::Unit(k), &minus));
-        numeric.col(k) = (plus - minus) / (2 * kStepPx);
+      Eigen::Vector3d ray;
+      Eigen::Matrix<Jet, 3, 1> jet_ray;
+      ASSERT_TRUE(cam.RayFromPixel(u, &ray));
+      const Eigen::Matrix<Jet, 2, 1> jet_u(Jet(u.x(), 0), Jet(u.y(), 1));
+      ASSERT_TRUE(cam.RayFromPixel(jet_u, &jet_ray));
+      for (int k = 0; k < 3; ++k) {
+        // The Jet path takes one more Newton step from the same root: a few ulps apart.
+        EXPECT_NEAR(jet_ray(k).a, ray(k), 1e-13 * (1.0 + ray.norm())) << cam.model_name();
       }
-      EXPECT_LT((o->jacobian - numeric).norm(), kRelTolerance * numeric.norm())
-          << cam.model_name() << " at " << u.transpose();
     }
   }
 }
