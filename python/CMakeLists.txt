@@ -8,6 +8,7 @@ find_package(nanobind CONFIG REQUIRED)
 nanobind_add_module(_core NB_STATIC
   module.cc
   arrays.cc
+  camera_objects.cc
   bind_capture.cc
   bind_geometry.cc
   bind_features.cc

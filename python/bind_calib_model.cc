@@ -11,6 +11,7 @@
 #include "arrays.h"
 #include "calib/calibrate.h"
 #include "calib/model_conversion.h"
+#include "camera_objects.h"
 #include "geometry/check.h"
 
 namespace omnipolar::python {
@@ -38,22 +39,6 @@ LensDistortion DistortionFromName(const std::string& name) {
   if (name == "none") return LensDistortion::kNone;
   if (name == "radtan") return LensDistortion::kRadTan;
   ThrowInvalid("distortion must be \"none\" or \"radtan\", got \"" + name + "\"");
-}
-
-// The Python object of the camera's own class (HyperbolicCamera, ...), not a bare Camera.
-nb::object CameraObject(const Camera& c) {
-  const auto& p = c.mirror_params();
-  switch (c.model()) {
-    case ModelId::kHyperbolic:
-      return nb::cast(HyperbolicCamera(p[0], p[1], c.K(), c.Rc(), c.rim_radius()));
-    case ModelId::kElliptic:
-      return nb::cast(EllipticCamera(p[0], p[1], c.K(), c.Rc(), c.rim_radius()));
-    case ModelId::kParabolic:
-      return nb::cast(ParabolicCamera(p[0], c.K(), c.Rc(), c.rim_radius()));
-    case ModelId::kUnified:
-      break;
-  }
-  return nb::cast(UnifiedCamera(p[0], c.K()));
 }
 
 std::vector<BoardView> ViewsFrom(const nb::sequence& object_points,
@@ -162,7 +147,8 @@ void BindCalibModel(nb::module_& calib) {
                        std::string(unified.model_name()) + " camera");
         }
         const MirrorEquivalent m = MirrorFromUnified(
-            UnifiedCamera(unified.mirror_params()[0], unified.K()), ModelFromName(model), scale_mm);
+            UnifiedCamera(unified.mirror_params()[0], unified.K(), unified.distortion()),
+            ModelFromName(model), scale_mm);
         return nb::make_tuple(CameraObject(m.camera), MatrixToNumpy(m.mirror_from_unified));
       },
       "camera"_a, "model"_a, "scale_mm"_a,

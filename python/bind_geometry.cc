@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "arrays.h"
+#include "camera_objects.h"
 #include "geometry/camera.h"
 #include "geometry/check.h"
 #include "geometry/conic.h"
@@ -54,6 +55,10 @@ std::string Repr(const Camera& cam) {
   out << ", K=" << FormatMatrix(cam.K());
   if (cam.model() != ModelId::kUnified) out << ", Rc=" << FormatMatrix(cam.Rc());
   if (cam.rim_radius() != kNoRim) out << ", rim_radius=" << cam.rim_radius();
+  if (cam.has_distortion()) {
+    const RadTan& d = cam.distortion();
+    out << ", distortion=(" << d[0] << ", " << d[1] << ", " << d[2] << ", " << d[3] << ")";
+  }
   out << ")";
   return out.str();
 }
@@ -94,12 +99,44 @@ void BindCameras(nb::module_& m) {
       .def_prop_ro(
           "mirror_params", [](const Camera& c) { return c.mirror_params(); },
           "mirror parameters in the model's order: (a, b), (a, b), (b,) or (xi,)")
+      .def_prop_ro(
+          "distortion",
+          [](const Camera& c) {
+            const RadTan& d = c.distortion();
+            return nb::make_tuple(d[0], d[1], d[2], d[3]);
+          },
+          "lens distortion (k1, k2, p1, p2), OpenCV's radial-tangential; zeros for none. It "
+          "acts on the lens's normalised coordinates (for the parabolic camera on the "
+          "orthographic coordinates / b; for the unified model as cv2.omnidir)")
+      .def_prop_ro("lens_scale", &Camera::lens_scale,
+                   "what the lens point is divided by before the distortion: 1, or b (mm) for "
+                   "the parabolic camera")
+      .def(
+          "undistort_pixels",
+          [](const Camera& c, nb::handle u) {
+            return MapPoints<2, 2>(u, "u",
+                                   [&](const auto& rows) { return c.UndistortPixel(rows); });
+          },
+          "u"_a,
+          "(N,2) real pixels -> (N,2) undistorted pixels (the same camera without its lens "
+          "distortion: where epipolar_conic's conics are exact); NaN rows outside the lens's "
+          "field. Identity without distortion.")
+      .def(
+          "distort_pixels",
+          [](const Camera& c, nb::handle u) {
+            return MapPoints<2, 2>(u, "u", [&](const auto& rows) { return c.DistortPixel(rows); });
+          },
+          "u"_a,
+          "(N,2) undistorted pixels -> (N,2) real pixels (the inverse of undistort_pixels); NaN "
+          "rows outside the lens's field.")
       .def(
           "project",
           [](const Camera& c, nb::handle X) {
             return MapPoints<3, 2>(X, "X", [&](const auto& rows) { return c.Project(rows); });
           },
-          "X"_a, "(N,3) scene points in F (mm) -> (N,2) pixels; NaN rows where not imaged.")
+          "X"_a,
+          "(N,3) scene points in F (mm) -> (N,2) pixels, through the lens distortion; NaN rows "
+          "where not imaged (or beyond the lens's fold).")
       .def(
           "mirror_point",
           [](const Camera& c, nb::handle X) {
@@ -113,24 +150,30 @@ void BindCameras(nb::module_& m) {
           [](const Camera& c, nb::handle u) {
             return MapPoints<2, 3>(u, "u", [&](const auto& rows) { return c.Backproject(rows); });
           },
-          "u"_a, "(N,2) pixels -> (N,3) mirror points (the paper's x); NaN rows off the mirror.")
+          "u"_a,
+          "(N,2) pixels -> (N,3) mirror points (the paper's x), through the lens distortion; "
+          "NaN rows off the mirror or outside the lens's field.")
       .def(
           "bearing",
           [](const Camera& c, nb::handle u) {
             return MapPoints<2, 3>(u, "u", [&](const auto& rows) { return c.Bearing(rows); });
           },
-          "u"_a, "(N,2) pixels -> (N,3) unit rays from F towards the scene.")
+          "u"_a,
+          "(N,2) pixels -> (N,3) unit rays from F towards the scene, through the lens "
+          "distortion; NaN rows where not imaged.")
       .def(
           "rim_pixels",
           [](const Camera& c, int samples) { return MatrixToNumpy(c.RimPixels(samples)); },
           "samples"_a = 360,
-          "(M,2) pixels of the mirror rim circle; empty when the mirror has no edge.")
+          "(M,2) real pixels of the mirror rim circle; empty when the mirror has no edge.")
       .def(
           "plane_conic",
           [](const Camera& c, nb::handle n) {
             return MatrixToNumpy(c.PlaneConic(AsVector3(n, "n")).normalized());
           },
-          "n"_a, "Image conic (3,3, unit norm) of the plane through F with normal n.")
+          "n"_a,
+          "Image conic (3,3, unit norm), in undistorted pixels, of the plane through F with "
+          "normal n.")
       .def("__repr__", &Repr);
 
   nb::class_<HyperbolicCamera, Camera>(m, "HyperbolicCamera",
@@ -138,11 +181,12 @@ void BindCameras(nb::module_& m) {
       .def(
           "__init__",
           [](HyperbolicCamera* self, double a, double b, nb::handle K, nb::object Rc,
-             std::optional<double> rim_radius) {
-            new (self)
-                HyperbolicCamera(a, b, AsMatrix3(K, "K"), RcOrIdentity(Rc), RimOrNone(rim_radius));
+             std::optional<double> rim_radius, nb::handle distortion) {
+            new (self) HyperbolicCamera(a, b, AsMatrix3(K, "K"), RcOrIdentity(Rc),
+                                        RimOrNone(rim_radius), DistortionArgument(distortion));
           },
-          "a"_a, "b"_a, "K"_a, "Rc"_a = nb::none(), "rim_radius"_a = nb::none())
+          "a"_a, "b"_a, "K"_a, "Rc"_a = nb::none(), "rim_radius"_a = nb::none(),
+          "distortion"_a = nb::none())
       .def_prop_ro("a", [](const Camera& c) { return c.mirror_params()[0]; })
       .def_prop_ro("b", [](const Camera& c) { return c.mirror_params()[1]; });
 
@@ -151,11 +195,12 @@ void BindCameras(nb::module_& m) {
       .def(
           "__init__",
           [](EllipticCamera* self, double a, double b, nb::handle K, nb::object Rc,
-             std::optional<double> rim_radius) {
-            new (self)
-                EllipticCamera(a, b, AsMatrix3(K, "K"), RcOrIdentity(Rc), RimOrNone(rim_radius));
+             std::optional<double> rim_radius, nb::handle distortion) {
+            new (self) EllipticCamera(a, b, AsMatrix3(K, "K"), RcOrIdentity(Rc),
+                                      RimOrNone(rim_radius), DistortionArgument(distortion));
           },
-          "a"_a, "b"_a, "K"_a, "Rc"_a = nb::none(), "rim_radius"_a = nb::none())
+          "a"_a, "b"_a, "K"_a, "Rc"_a = nb::none(), "rim_radius"_a = nb::none(),
+          "distortion"_a = nb::none())
       .def_prop_ro("a", [](const Camera& c) { return c.mirror_params()[0]; })
       .def_prop_ro("b", [](const Camera& c) { return c.mirror_params()[1]; });
 
@@ -165,22 +210,24 @@ void BindCameras(nb::module_& m) {
       .def(
           "__init__",
           [](ParabolicCamera* self, double b, nb::handle K, nb::object Rc,
-             std::optional<double> rim_radius) {
-            new (self)
-                ParabolicCamera(b, AsMatrix3(K, "K"), RcOrIdentity(Rc), RimOrNone(rim_radius));
+             std::optional<double> rim_radius, nb::handle distortion) {
+            new (self) ParabolicCamera(b, AsMatrix3(K, "K"), RcOrIdentity(Rc),
+                                       RimOrNone(rim_radius), DistortionArgument(distortion));
           },
-          "b"_a, "K"_a, "Rc"_a = nb::none(), "rim_radius"_a = nb::none())
+          "b"_a, "K"_a, "Rc"_a = nb::none(), "rim_radius"_a = nb::none(),
+          "distortion"_a = nb::none())
       .def_prop_ro("b", [](const Camera& c) { return c.mirror_params()[0]; });
 
   nb::class_<UnifiedCamera, Camera>(m, "UnifiedCamera",
-                                    "Unified sphere model (OpenCV omnidir convention, no "
-                                    "distortion): u = K [xs/(zs+xi), ys/(zs+xi), 1].")
+                                    "Unified sphere model (OpenCV omnidir convention): "
+                                    "u = K [D(xs/(zs+xi), ys/(zs+xi)), 1], D the "
+                                    "radial-tangential distortion (cv2.omnidir.projectPoints).")
       .def(
           "__init__",
-          [](UnifiedCamera* self, double xi, nb::handle K) {
-            new (self) UnifiedCamera(xi, AsMatrix3(K, "K"));
+          [](UnifiedCamera* self, double xi, nb::handle K, nb::handle distortion) {
+            new (self) UnifiedCamera(xi, AsMatrix3(K, "K"), DistortionArgument(distortion));
           },
-          "xi"_a, "K"_a)
+          "xi"_a, "K"_a, "distortion"_a = nb::none())
       .def_prop_ro("xi", [](const Camera& c) { return c.mirror_params()[0]; });
 }
 
@@ -193,6 +240,20 @@ void BindModelList(nb::module_& m) {
         return names;
       },
       "The camera model names, in the library's order (the one list of models).");
+  m.def(
+      "camera_model_parameters",
+      [] {
+        nb::dict out;
+        for (ModelId id : kModelIds) {
+          VisitModel(id, [&](auto model) {
+            nb::list names;
+            for (std::string_view name : decltype(model)::kParamNames) names.append(name);
+            out[std::string(decltype(model)::kName).c_str()] = nb::tuple(names);
+          });
+        }
+        return out;
+      },
+      "{model: (parameter names in the model's order, unit in the name)}.");
 }
 
 void BindEssential(nb::module_& m) {
@@ -317,7 +378,10 @@ void BindEpipolar(nb::module_& m) {
       },
       "E"_a, "u1"_a, "cam1"_a, "cam2"_a,
       "Epipolar conic(s) A2 in image 2 of pixel(s) u1 of image 1: u2^T A2 u2 = 0, symmetric, "
-      "unit Frobenius norm. u1 (2,) -> (3,3); (N,2) -> (N,3,3); NaN where u1 is not imaged.");
+      "unit Frobenius norm. u1 (2,) -> (3,3); (N,2) -> (N,3,3); NaN where u1 is not imaged. "
+      "u1 is a real pixel; A2 is the paper's exact conic in image 2's UNDISTORTED pixels (a "
+      "distorted conic is no conic): measure a real pixel u2 with "
+      "conic_distance(A2, cam2.undistort_pixels(u2)), draw with epipolar_arc.");
 
   m.def(
       "epipoles",
@@ -328,7 +392,7 @@ void BindEpipolar(nb::module_& m) {
       "E"_a, "cam1"_a, "cam2"_a,
       "(e1, e2), each (2,2): the images of +d and -d, d the null vector of E for that image "
       "(t for image 1, R t for image 2, sign chosen so its largest component is positive). "
-      "NaN rows where a direction is not imaged.");
+      "Real (distorted) pixels; NaN rows where a direction is not imaged.");
 
   m.def(
       "epipolar_arc",
@@ -339,7 +403,8 @@ void BindEpipolar(nb::module_& m) {
         return MatrixToNumpy(arc);
       },
       "E"_a, "u1"_a, "cam1"_a, "cam2"_a, "R"_a = nb::none(), "t"_a = nb::none(), "samples"_a = 256,
-      "(M,2) polyline along the epipolar conic of u1 (NaN rows separate pieces). With the "
+      "(M,2) polyline along the epipolar conic of u1, in real (distorted) pixels (NaN rows "
+      "separate pieces). With the "
       "motion (R, t) the physical arc, from the epipole of camera 1's centre to the image of "
       "the point at infinity; without it the imaged part of the whole conic.");
 

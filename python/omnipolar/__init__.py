@@ -30,9 +30,12 @@ _GEOMETRY = (
     "synthetic_scene",
 )
 
+# The camera record (omnipolar.camera_record), loaded on first use like the geometry it needs.
+_RECORD = ("CameraRecord", "RimCircle", "load_camera", "load_camera_record", "save_camera")
+
 __version__ = "0.1.0"
 
-__all__ = list(_GEOMETRY)
+__all__ = [*_GEOMETRY, *_RECORD]
 
 
 def __getattr__(name: str):
@@ -40,9 +43,14 @@ def __getattr__(name: str):
         from omnipolar import _core
 
         value = getattr(_core, name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'omnipolar' has no attribute {name!r}")
+    elif name in _RECORD:
+        from omnipolar import camera_record
+
+        value = getattr(camera_record, name)
+    else:
+        raise AttributeError(f"module 'omnipolar' has no attribute {name!r}")
+    globals()[name] = value
+    return value
 
 
 def __dir__() -> list[str]:

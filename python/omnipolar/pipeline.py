@@ -11,6 +11,12 @@ Stages (each timed): features in the mirror annulus matched mutually with a rati
 inliers' pixel Sampson error, with its covariance (``op.refine_motion``) -> residuals, epipoles,
 conics and physical arcs under the refined motion. Residuals are the first-order geometric
 error of each pair in pixels (both images' noise), the quantity the refinement minimises.
+
+A camera with lens distortion (its ``distortion``) goes through it at every stage: features,
+residuals, epipoles and arcs are in the image's real pixels; the conic matrices are the paper's
+exact conics in B's undistorted pixels (``cam_b.undistort_pixels`` maps a real pixel there, so
+``op.conic_distance(A, cam_b.undistort_pixels(u))`` measures a pixel against one). RANSAC scores
+its pairs in undistorted pixels; the refinement and the residuals are in real ones.
 Manual correspondences (``matches=``, e.g. pairs a person clicked) skip the first stage and go
 through the same estimator.
 """
@@ -55,12 +61,12 @@ class PairResult:
     covariance: np.ndarray  # (5, 5): rotation vector (rad), t tangent (rad)
     sigma_rotation_deg: float
     sigma_translation_deg: float
-    epipoles_a: np.ndarray  # (2, 2) px, images of +-t's line in A
+    epipoles_a: np.ndarray  # (2, 2) real px, images of +-t's line in A
     epipoles_b: np.ndarray
     points: np.ndarray  # (M, 2) px in A, the points whose conics are given
-    conics: np.ndarray  # (M, 3, 3) in B's pixels
+    conics: np.ndarray  # (M, 3, 3) in B's undistorted pixels (its real ones without distortion)
     conic_kinds: list[str]
-    arcs: list[np.ndarray]  # physical arcs in B, (K, 2) with NaN rows between pieces
+    arcs: list[np.ndarray]  # physical arcs in B, real px, (K, 2) with NaN rows between pieces
     manual: bool
     timings_ms: dict[str, float] = field(default_factory=dict)
 
@@ -213,8 +219,9 @@ def conic_for_point(
     t: np.ndarray | None = None,
     samples: int = 256,
 ) -> dict:
-    """The epipolar conic in image B of pixel u_a of image A, its kind, its physical arc (the
-    imaged part of the whole conic when R, t are not given) and B's epipoles."""
+    """The epipolar conic in image B of pixel u_a of image A (in B's undistorted pixels), its
+    kind, its physical arc (real pixels; the imaged part of the whole conic when R, t are not
+    given) and B's epipoles (real pixels)."""
     u = _points(u_a, "u_a").reshape(-1)
     if u.shape != (2,):
         raise ValueError(f"u_a must be one pixel (2,), got shape {np.shape(u_a)}")

@@ -87,6 +87,74 @@ def test_recovers_a_hyperbolic_camera_within_its_covariance():
     json.dumps(r.to_dict())  # JSON-ready
 
 
+@pytest.mark.parametrize(
+    "model, truth, scale",
+    [
+        (
+            "hyperbolic",
+            lambda: op.HyperbolicCamera(
+                28.1,
+                23.4,
+                np.array([[1300.0, 0.0, 512.3], [0.0, 1290.0, 509.6], [0.0, 0.0, 1.0]]),
+                Rc=cv2.Rodrigues(np.array([0.01, 0.003, 0.0]))[0],
+                rim_radius=30.0,
+                distortion=(-0.25, 0.08, 1e-3, -2e-3),
+            ),
+            28.1,
+        ),
+        (
+            "parabolic",  # b = 20 mm held: the distortion acts on the orthographic point / b
+            lambda: op.ParabolicCamera(
+                20.0,
+                np.array([[12.0, 0.0, 512.0], [0.0, 12.1, 510.0], [0.0, 0.0, 1.0]]),
+                rim_radius=40.0,
+                distortion=(-0.03, 0.002, 3e-4, -2e-4),
+            ),
+            20.0,
+        ),
+    ],
+)
+def test_the_fitted_camera_carries_its_lens_distortion(model, truth, scale):
+    """Boards imaged through a distorted lens, fitted with distortion="radtan": the camera the
+    fit returns reproduces the corners at the noise level through its own project(), because it
+    carries the distortion; the same camera with the distortion dropped does not.
+
+    The lens's radial terms trade against the mirror's shape and the focal length (the valley of
+    calibrate.h), so a hyperbolic fit may land elsewhere in it with the same residuals; with the
+    parabolic mirror's shape fixed (xi = 1, b held) the coefficients themselves come back."""
+    truth = truth()
+    obj, img, _ = render_views(truth, 16, np.random.default_rng(5))
+    r = calib.calibrate(
+        obj,
+        img,
+        model=model,
+        image_size=(1024, 1024),
+        loss="squared",
+        distortion="radtan",
+        fix_skew=True,
+        mirror_scale_mm=scale,
+    )
+    assert r.rms_px == pytest.approx(np.sqrt(2) * NOISE_PX, rel=0.1)
+    assert r.camera.distortion == tuple(r.distortion)
+    assert any(abs(k) > 1e-3 for k in r.camera.distortion)
+    dropped = type(r.camera)(
+        *r.camera.mirror_params, K=r.camera.K, Rc=r.camera.Rc, rim_radius=r.camera.rim_radius
+    )
+    squares = []
+    for v, (R, t) in enumerate(r.poses):
+        X = obj[v] @ R.T + t
+        rms = np.sqrt(np.mean(np.sum((r.camera.project(X) - img[v]) ** 2, axis=1)))
+        assert rms == pytest.approx(r.per_view_rms_px[v], rel=1e-9)
+        squares.append(np.sum((dropped.project(X) - img[v]) ** 2, axis=1))
+    rms_dropped = float(np.sqrt(np.nanmean(np.concatenate(squares))))
+    print(f"{model}: RMS {r.rms_px:.3f} px with its distortion, {rms_dropped:.3f} px without")
+    assert rms_dropped > 1.5 * r.rms_px
+    if model == "parabolic":
+        for name, true_value, got in zip(("k1", "k2", "p1", "p2"), truth.distortion, r.distortion):
+            sigma = r.sigmas[name]
+            assert abs(got - true_value) < SIGMAS * sigma, (name, got, true_value, sigma)
+
+
 def test_our_radtan_projection_is_opencvs():
     """Fitting with distortion, then projecting our result with cv2.omnidir.projectPoints,
     gives our own per-view residuals: the two models are the same function."""

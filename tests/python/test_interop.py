@@ -28,16 +28,16 @@ def test_reads_a_file_written_by_cv2_filestorage(tmp_path):
     fs.write("xi", np.array([[0.93]]))  # the sample stores xi as a 1x1 Mat
     fs.release()
     assert path.read_text().startswith("%YAML:1.0")
-    got = calib.read_opencv_omnidir(path)
+    got = calib.read_opencv_omnidir(path)  # a CameraRecord: the camera carries its lens
     np.testing.assert_array_equal(got.camera.K, K_TEST)
-    np.testing.assert_array_equal(got.distortion, D_TEST)
+    np.testing.assert_array_equal(got.camera.distortion, D_TEST)
     assert got.camera.xi == 0.93
     assert got.image_size == (1280, 960)
 
 
 def test_cv2_filestorage_reads_what_we_write(tmp_path):
     path = tmp_path / "ours.yml"
-    calib.write_opencv_omnidir(path, op.UnifiedCamera(0.93, K_TEST), D_TEST, (1280, 960))
+    calib.write_opencv_omnidir(path, op.UnifiedCamera(0.93, K_TEST, distortion=D_TEST), (1280, 960))
     fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
     np.testing.assert_array_equal(fs.getNode("camera_matrix").mat(), K_TEST)
     np.testing.assert_array_equal(fs.getNode("distortion_coefficients").mat().ravel(), D_TEST)
@@ -54,7 +54,7 @@ def test_reads_the_stored_cross_check_file_with_k_d_names():
     # SOURCE.md's numbers for that file: fx 282.39, xi 1.142.
     assert got.camera.K[0, 0] == pytest.approx(282.39, abs=0.01)
     assert got.camera.xi == pytest.approx(1.142, abs=0.001)
-    assert got.distortion.shape == (4,)
+    assert len(got.camera.distortion) == 4
 
 
 def test_opencv_reader_names_the_missing_key(tmp_path):
@@ -68,10 +68,10 @@ def test_kalibr_round_trip_and_hand_written_file(tmp_path):
     K = K_TEST.copy()
     K[0, 1] = 0.0
     path = tmp_path / "camchain.yaml"
-    calib.write_kalibr_camchain(path, op.UnifiedCamera(0.8, K), D_TEST, (1024, 1024))
+    calib.write_kalibr_camchain(path, op.UnifiedCamera(0.8, K, distortion=D_TEST), (1024, 1024))
     back = calib.read_kalibr_camchain(path)
     np.testing.assert_array_equal(back.camera.K, K)
-    np.testing.assert_array_equal(back.distortion, D_TEST)
+    np.testing.assert_array_equal(back.camera.distortion, D_TEST)
     assert back.camera.xi == 0.8 and back.image_size == (1024, 1024)
     hand = tmp_path / "kalibr.yaml"
     hand.write_text(
@@ -88,7 +88,7 @@ def test_kalibr_round_trip_and_hand_written_file(tmp_path):
 def test_kalibr_refuses_skew_and_other_models(tmp_path):
     with pytest.raises(ValueError, match="skew"):
         calib.write_kalibr_camchain(
-            tmp_path / "x.yaml", op.UnifiedCamera(0.8, K_TEST), None, (1024, 1024)
+            tmp_path / "x.yaml", op.UnifiedCamera(0.8, K_TEST), (1024, 1024)
         )
     bad = tmp_path / "pinhole.yaml"
     bad.write_text("cam0:\n  camera_model: pinhole\n  intrinsics: [1, 1, 1, 1]\n")

@@ -20,6 +20,7 @@ CORE = (
     "omnipolar.calib",
     "omnipolar.pipeline",
     "omnipolar.cameras",
+    "omnipolar.camera_record",
     "omnipolar.metrics",
 )  # with the bindings (omnipolar._core) and omnipolar/__init__.py
 ABOVE_CORE = ("omnipolar.app", "omnipolar.rig", "omnipolar.service")

@@ -44,12 +44,13 @@ def test_a_rendered_pair_gives_the_rigs_motion(bench_pair):
     assert np.all(np.linalg.eigvalsh(result.covariance) > 0)
     assert 0 < result.sigma_rotation_deg < 0.3
     assert set(result.timings_ms) == {"features", "robust", "refine", "conics", "total"}
-    # The conics are those of the refined E, and the arcs lie on them.
+    # The conics are those of the refined E, and the arcs lie on them (in undistorted pixels,
+    # the same as the real ones for this camera without distortion).
     assert result.conics.shape == (2, 3, 3)
     for A, arc in zip(result.conics, result.arcs):
         finite = arc[np.isfinite(arc).all(axis=1)]
         assert len(finite) > 10
-        assert np.max(op.conic_distance(A, finite)) < 1e-6
+        assert np.max(op.conic_distance(A, cam.undistort_pixels(finite))) < 1e-6
     json.dumps(result.to_dict())  # JSON-able: NaN turned into null
 
 

@@ -4,6 +4,11 @@
         [--distortion none|radtan] [--out DIR] [--export-opencv FILE.yml]
         [--export-kalibr FILE.yaml] [--rim-mask]
 
+Writes DIR/camera.json, the camera record (omnipolar.camera_record: the fitted camera with its
+distortion, the image size and the fitted rim circle), which `omnipolar session`, `serve` and
+`align` take with --calibration DIR/camera.json and PUT /api/calibration accepts as it is; and
+DIR/report.html with its figures and DIR/report.json (the fit's numbers).
+
 FOLDER_OR_REPLAY: a folder of images (png, pgm, ppm, jpg, bmp, tif; read with Pillow, in
 natural name order), or a capture recorded by `omnipolar capture` (a folder of frame_*.json
 sidecars, or replay://FOLDER), read through omnipolar.capture's replay backend. --board is
@@ -136,6 +141,7 @@ def run(args) -> int:
     from omnipolar import calib
     from omnipolar._core import calib as _calib
     from omnipolar.calib.report import write_report
+    from omnipolar.camera_record import save_camera
 
     names, images = read_views(args.source)
     cols, rows = args.board
@@ -190,18 +196,14 @@ def run(args) -> int:
         detections=detections,
         title=f"omnipolar calibration of {args.source}",
     )
-    if args.export_opencv or args.export_kalibr:
-        camera = result.camera
-        if camera.model != "unified":
-            camera = calib.unified_from_mirror(camera)[0]
-        if args.export_opencv:
-            calib.write_opencv_omnidir(
-                args.export_opencv, camera, result.distortion, (width, height)
-            )
-        if args.export_kalibr:
-            calib.write_kalibr_camchain(
-                args.export_kalibr, camera, result.distortion, (width, height)
-            )
+    # The camera record: the calibration as session, serve and PUT /api/calibration take it.
+    record = result.record(rim)
+    camera_path = out / "camera.json"
+    save_camera(record, camera_path)
+    if args.export_opencv:  # the exact unified equivalent of a mirror camera, distortion included
+        calib.write_opencv_omnidir(args.export_opencv, record)
+    if args.export_kalibr:
+        calib.write_kalibr_camchain(args.export_kalibr, record)
 
     used = sum(pose is not None for pose in result.poses)
     print(
@@ -214,7 +216,7 @@ def run(args) -> int:
         f"  K: f = ({K[0, 0]:.2f}, {K[1, 1]:.2f}) px, c = ({K[0, 2]:.2f}, {K[1, 2]:.2f}) px; "
         f"mirror {[round(float(p), 6) for p in result.camera.mirror_params]}"
         + (
-            f"; distortion {np.round(result.distortion, 5).tolist()}"
+            f"; distortion {np.round(result.camera.distortion, 5).tolist()}"
             if args.distortion != "none"
             else ""
         )
@@ -226,6 +228,7 @@ def run(args) -> int:
             f"  rim: centre ({rim.center[0]:.2f}, {rim.center[1]:.2f}) px, radius "
             f"{rim.radius:.2f} px"
         )
+    print(f"  camera: {camera_path}")
     print(f"  report: {html_path}")
     return 0
 
@@ -233,9 +236,10 @@ def run(args) -> int:
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "calibrate",
-        help="calibrate from checkerboard views; writes an HTML report",
+        help="calibrate from checkerboard views; writes camera.json and an HTML report",
         description="Detects the checkerboard's inner corners in every view, fits the mirror "
-        "rim, calibrates the camera model and writes report.html, its figures and "
+        "rim, calibrates the camera model and writes camera.json (the camera record that "
+        "session, serve and PUT /api/calibration take), report.html, its figures and "
         "report.json.",
     )
     p.add_argument(
@@ -278,7 +282,7 @@ def register(subparsers) -> None:
         "--out",
         default="calibration_report",
         metavar="DIR",
-        help="report folder (default: ./calibration_report)",
+        help="output folder: camera.json and the report (default: ./calibration_report)",
     )
     p.add_argument(
         "--export-opencv",

@@ -66,7 +66,8 @@ def run_demo(
                 "u2_px": u2[i].tolist(),
                 "conic": conics[k].tolist(),
                 "kind": op.conic_kind(conics[k]),
-                "u2_distance_px": float(op.conic_distance(conics[k], u2[i])),
+                # The conic is in undistorted pixels (the real ones for an undistorted lens).
+                "u2_distance_px": float(op.conic_distance(conics[k], cam.undistort_pixels(u2[i]))),
                 "arc_px": op.epipolar_arc(E, u1[i], cam, cam, R=R_est, t=t_est).tolist(),
                 "whole_conic_px": op.epipolar_arc(E, u1[i], cam, cam, samples=720).tolist(),
             }

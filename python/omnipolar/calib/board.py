@@ -8,8 +8,10 @@ Gauge (what images cannot tell): the mirror's scale. Hyperbolic / elliptic hold
 a = mirror_scale_mm and estimate b; parabolic holds b (only f b is observable); give your
 mirror's data-sheet value, else 1 mm is used and only the shape (b / a) means something. The
 lens tilt Rc has two parameters (a turn about the axis is a board pose). With
-``distortion="radtan"`` the lens distortion (k1, k2, p1, p2, OpenCV's) is fitted too; it is in
-``result.distortion`` and not in ``result.camera``.
+``distortion="radtan"`` the lens distortion (k1, k2, p1, p2, OpenCV's) is fitted too; the camera
+carries it (``result.camera.distortion``, also ``result.distortion``), so ``result.camera.project``
+gives the real pixels, and ``result.record()`` is the camera record (omnipolar.save_camera) with
+the image size.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import numpy as np
 from omnipolar._core import calib as _calib
 from omnipolar.calib.interop import *  # noqa: F401,F403
 from omnipolar.calib.interop import __all__ as _interop_all
+from omnipolar.camera_record import CameraRecord, as_rim_circle
 from omnipolar.cameras import CAMERA_MODELS
 
 __all__ = ["CalibrationResult", "calibrate", *_interop_all]
@@ -32,7 +35,7 @@ class CalibrationResult:
     """The fitted camera, the board poses (X_F = R X_board + t, mm) and the fit's quality."""
 
     camera: object  # HyperbolicCamera | EllipticCamera | ParabolicCamera | UnifiedCamera
-    distortion: np.ndarray  # (4,) k1, k2, p1, p2 (zeros unless distortion="radtan")
+    distortion: np.ndarray  # (4,) k1, k2, p1, p2: camera.distortion (zeros unless "radtan")
     rms_px: float  # RMS of the per-corner residual norm over the used views
     per_view_rms_px: list  # one float per input view, nan for a rejected view
     poses: list  # (R (3,3), t (3,)) per input view, None for a rejected view
@@ -44,6 +47,11 @@ class CalibrationResult:
     converged: bool
     solver_message: str
     image_size: tuple
+
+    def record(self, rim=None) -> CameraRecord:
+        """The camera record of the fitted camera, with the image size and (when given) the
+        rim circle fitted in the images."""
+        return CameraRecord(self.camera, tuple(self.image_size), as_rim_circle(rim))
 
     @property
     def sigmas(self) -> dict:

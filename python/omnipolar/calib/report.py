@@ -13,11 +13,10 @@ Figures (matplotlib, Agg):
 - per_view.png: the RMS reprojection error of each view, rejected views marked;
 - rim.png: the fitted rim circle and the edge points the fit used, over the image.
 
-The residuals are recomputed here from result.camera, result.distortion and result.poses (the
-image formation of calib/calibrate_residual.h: u0 = camera.project(R X + t), x = K^-1 u0, OpenCV's
-radial-tangential distortion on x, u = K x_d); their per-view RMS is checked against the
-calibration's own and the report refuses to be written when they disagree, so the figures
-cannot silently show another model's errors.
+The residuals are recomputed here from result.camera (which carries the fitted distortion) and
+result.poses: u = camera.project(R X + t), the image formation of calib/calibrate_residual.h;
+their per-view RMS is checked against the calibration's own and the report refuses to be written
+when they disagree, so the figures cannot silently show another model's errors.
 """
 
 from __future__ import annotations
@@ -33,23 +32,6 @@ __all__ = ["residuals", "write_report"]
 
 # Per-view RMS recomputed here and the calibration's may differ by round-off only.
 _RMS_AGREEMENT_PX = 1e-6
-
-
-def _distort(camera, distortion, u0: np.ndarray) -> np.ndarray:
-    """Pixels of the lens with radial-tangential distortion (k1, k2, p1, p2) applied to the
-    normalised coordinates x = K^-1 u0 of the distortion-free pixels u0."""
-    k1, k2, p1, p2 = (float(v) for v in distortion)
-    if k1 == k2 == p1 == p2 == 0.0:
-        return u0
-    K = np.asarray(camera.K)
-    x = np.linalg.solve(K, np.vstack([u0.T, np.ones(len(u0))]))
-    x, y = x[0] / x[2], x[1] / x[2]
-    r2 = x * x + y * y
-    radial = 1.0 + k1 * r2 + k2 * r2 * r2
-    xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
-    yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
-    u = K @ np.vstack([xd, yd, np.ones_like(xd)])
-    return (u[:2] / u[2]).T
 
 
 def residuals(result, object_points, image_points) -> list:
@@ -68,7 +50,7 @@ def residuals(result, object_points, image_points) -> list:
             continue
         R, t = (np.asarray(v, dtype=np.float64) for v in pose)
         X = np.asarray(board, dtype=np.float64) @ R.T + t
-        u = _distort(result.camera, result.distortion, result.camera.project(X))
+        u = result.camera.project(X)
         out.append(np.asarray(pixels, dtype=np.float64) - u)
     return out
 
