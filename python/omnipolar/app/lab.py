@@ -8,6 +8,10 @@
         b = lab.capture()
         R, t = lab.rig_motion(a.position, b.position)   # X2 = R (X1 - t), t in mm
 
+``camera=`` is the camera model (a calibration: omnipolar.load_camera of the camera.json of
+``omnipolar calibrate``; default the paper's camera): the sim renders through it, distortion
+included, and the pipeline uses it for the frames of any camera.
+
 By default (no URIs) the camera is the simulator, the rig a GRBL 1.1 emulator on a real
 pseudo-terminal driven through the real GrblRig driver, and the simulator's pose follows the
 position the rig *reports*, through the rig model: the pair then has a known ground-truth
@@ -114,9 +118,10 @@ class Lab:
             self._rig = GrblRig(rig_url, RIG_AXES, homing_timeout_s=30.0)
             self._rig.connect()
             width, height = image_size
-            self._device = capture.open(
-                self.camera_uri, camera=self.camera, width=width, height=height
-            )
+            # The sim renders through the camera model (with its distortion); a real camera
+            # only has its model here, for the pipeline.
+            model = {"camera": self.camera} if self.simulated_camera else {}
+            self._device = capture.open(self.camera_uri, width=width, height=height, **model)
         except BaseException:
             self.close()
             raise

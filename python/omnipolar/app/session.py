@@ -21,7 +21,13 @@ from PIL import Image
 from tqdm import tqdm
 
 from omnipolar import pipeline
+from omnipolar.app.calibration_option import (
+    add_calibration_option,
+    lab_options_of,
+    read_calibration,
+)
 from omnipolar.app.lab import open_lab
+from omnipolar.camera_record import camera_record_to_dict
 from omnipolar.metrics import angle_deg, rotation_error_deg
 
 CONIC_POINTS = 4
@@ -34,10 +40,13 @@ def run_session(
     start: dict[str, float],
     move: dict[str, float],
     options: pipeline.PairOptions,
+    calibration=None,
 ) -> dict:
+    """``calibration``: a CameraRecord (--calibration FILE) to use as the lab's camera, which
+    the sim then renders through; None: the sim's camera (the paper's)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     steps = tqdm(total=6, desc="session", unit="step", leave=False)
-    with open_lab(camera_uri, rig_url) as lab:
+    with open_lab(camera_uri, rig_url, **lab_options_of(calibration)) as lab:
         steps.set_postfix_str("homing")
         lab.home()
         lab.move(**start)
@@ -71,6 +80,9 @@ def run_session(
         Image.fromarray(shot.image).save(out_dir / name)  # lossless PNG
         frames.append(name)
     report = build_report(result, rig_R, rig_t, shot_a, shot_b, frames, camera_uri, rig_url)
+    # The camera E was computed with, as a camera record of the frames' size.
+    height, width = shot_a.image.shape[:2]
+    report["camera"] = camera_record_to_dict(cam, image_size=(width, height))
     (out_dir / "report.json").write_text(json.dumps(report, indent=1))
     from omnipolar.app.session_report import write_html
 
@@ -177,7 +189,8 @@ def register(commands: argparse._SubParsersAction) -> None:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="examples:\n  omnipolar session                       # sim camera + emulated rig\n"
-        "  omnipolar session --camera aravis://192.168.1.20 --rig /dev/ttyUSB0\n"
+        "  omnipolar session --camera aravis://192.168.1.20 --rig /dev/ttyUSB0 \\\n"
+        "      --calibration out/calib/camera.json   # the camera omnipolar calibrate wrote\n"
         "  omnipolar session --move rail_mm=200,turntable_deg=-10 --out out/s2",
     )
     parser.add_argument(
@@ -220,9 +233,14 @@ def register(commands: argparse._SubParsersAction) -> None:
         "--out", type=Path, default=Path("out/session"), help="output folder (default out/session)"
     )
 
+    add_calibration_option(parser)
+
     def run(args: argparse.Namespace) -> int:
         options = pipeline.PairOptions(detector=args.detector, threshold_px=args.threshold_px)
-        report = run_session(args.out, args.camera, args.rig, args.start, args.move, options)
+        calibration = read_calibration(args.calibration)
+        report = run_session(
+            args.out, args.camera, args.rig, args.start, args.move, options, calibration
+        )
         print_summary(report, args.out)
         return 0
 
