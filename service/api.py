@@ -14,12 +14,12 @@ from fastapi.sse import EventSourceResponse, ServerSentEvent
 from starlette.concurrency import run_in_threadpool
 
 from . import calibration_view, images
-from .cameras import camera_from_model
+from .cameras import calibration_json, camera_from_model, record_of
 from .errors import Conflict, NotFound, TooLarge, Unprocessable
 from .jsonable import jsonable
 from .schemas import (
-    CalibrationIn,
     CalibrationOut,
+    CameraRecordModel,
     CaptureIn,
     ConicOut,
     DevicesOut,
@@ -41,6 +41,9 @@ IdPath = Annotated[str, Path(pattern=ID_PATTERN, description="32 hex digits")]
 CameraIdQuery = Annotated[
     str | None,
     Query(min_length=1, max_length=300, description="camera id (default: the lab camera)"),
+]
+SourceQuery = Annotated[
+    str, Query(min_length=1, max_length=200, description="where it comes from (user, calib, ...)")
 ]
 ERRORS = {code: {"model": ErrorOut} for code in (400, 401, 403, 404, 409, 413, 422, 503)}
 UPLOAD_PATH_SUFFIX = "/frames"
@@ -78,7 +81,7 @@ def build_router(ctx) -> APIRouter:
         calibration = _current_calibration(ctx, None)
         if calibration is not None:
             answer["calibration"] = calibration
-            rim = camera_from_model(calibration["model"]).rim_pixels(180)
+            rim = camera_from_model(calibration["camera"]).rim_pixels(180)
             answer["rim_px"] = rim.tolist() if len(rim) else None
         answer["image_size_px"] = ctx.devices.image_size_px
         return answer
@@ -184,15 +187,17 @@ def build_router(ctx) -> APIRouter:
         response_model=CalibrationOut,
         tags=["calibration"],
         dependencies=write,
-        summary="Set the calibration used by later frames and pairs",
+        summary="Set the calibration used by later frames and pairs: the body is a camera "
+        "record (the camera.json of omnipolar calibrate)",
     )
-    def put_calibration(body: CalibrationIn) -> dict:
-        camera_id = body.camera_id or ctx.devices.camera_id
+    def put_calibration(
+        body: CameraRecordModel, camera_id: CameraIdQuery = None, source: SourceQuery = "user"
+    ) -> dict:
+        camera_id = camera_id or ctx.devices.camera_id
         if camera_id is None:
             raise Unprocessable("no lab camera: name the camera_id this calibration is for")
-        model = body.model.model_dump()
-        camera_from_model(model)  # ValueError (422) names a bad parameter
-        return ctx.store.add_calibration(camera_id, model, body.source)
+        record = record_of(body.model_dump())  # ValueError (422) names a bad field
+        return calibration_json(ctx.store.add_calibration(camera_id, record, source))
 
     @api.get(
         "/calibration/live",
@@ -204,7 +209,7 @@ def build_router(ctx) -> APIRouter:
         calibration = _current_calibration(ctx, None)
         if calibration is None:
             raise NotFound(f"camera {ctx.devices.camera_id!r} has no calibration")
-        camera = camera_from_model(calibration["model"])
+        camera = camera_from_model(calibration["camera"])
         image = ctx.devices.lab.live_frame()
         model_rim = calibration_view.model_rim_circle(camera)
         fit, fit_note = calibration_view.fitted_rim(image)
@@ -438,8 +443,9 @@ def _rig_out(status: dict) -> dict:
 
 
 def _current_calibration(ctx, camera_id: str | None) -> dict | None:
+    """The calibration in use, as the API answers it (cameras.calibration_json)."""
     camera_id = camera_id or ctx.devices.camera_id
-    return None if camera_id is None else ctx.store.current_calibration(camera_id)
+    return None if camera_id is None else calibration_json(ctx.store.current_calibration(camera_id))
 
 
 def _session(ctx, session_id: str) -> dict:

@@ -19,6 +19,8 @@ from fastapi.staticfiles import StaticFiles
 from starlette.concurrency import run_in_threadpool
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from omnipolar.app.calibration_option import lab_options_of, read_calibration
+
 from .api import UPLOAD_PATH_SUFFIX, build_router
 from .cameras import camera_from_model, camera_to_model
 from .devices import Devices
@@ -47,8 +49,14 @@ class Context:
     def __init__(self, settings: Settings, lab) -> None:
         self.settings = settings
         self.store: Store | None = None
+        # --calibration FILE: the camera record is the lab's camera and the calibration in use.
+        self.record = read_calibration(settings.calibration_file)
         self.devices = Devices(
-            settings.camera_uri, settings.rig_url, settings.home_on_start, lab=lab
+            settings.camera_uri,
+            settings.rig_url,
+            settings.home_on_start,
+            lab=lab,
+            lab_options=lab_options_of(self.record),
         )
         self.jobs = Jobs(settings.pair_workers)
         self.pairs: Pairs | None = None
@@ -67,7 +75,13 @@ class Context:
         self.devices.open()
         if self.devices.available:
             camera_id = self.devices.camera_id
-            if self.store.current_calibration(camera_id) is None:
+            current = self.store.current_calibration(camera_id)
+            if self.record is not None:
+                record = camera_to_model(self.record)
+                if current is None or current["model"] != record:
+                    source = f"--calibration {self.settings.calibration_file}"
+                    self.store.add_calibration(camera_id, record, source)
+            elif current is None:
                 lab = self.devices.lab
                 source = (
                     "sim model (exact)"

@@ -26,7 +26,8 @@ EPILOG = f"""\
 examples:
   omnipolar serve                                   # http://127.0.0.1:8000/
   omnipolar serve --port 0 --data /tmp/lab          # any free port, a scratch data folder
-  omnipolar serve --camera aravis://192.168.1.20 --rig /dev/ttyUSB0
+  omnipolar serve --camera aravis://192.168.1.20 --rig /dev/ttyUSB0 \\
+      --calibration out/calib/camera.json          # the camera record of omnipolar calibrate
   {TOKEN_VARIABLE}=$(openssl rand -hex 16) omnipolar serve --host 0.0.0.0
 
 The token may also come from ${TOKEN_VARIABLE} (keeps it out of the process list)."""
@@ -83,6 +84,13 @@ def _configure(parser: argparse.ArgumentParser) -> None:
         help="rig serial port or pyserial URL (default: a GRBL emulator)",
     )
     parser.add_argument(
+        "--calibration",
+        default=None,
+        metavar="FILE",
+        help="camera record to use as the camera and the calibration in use (the camera.json "
+        "of omnipolar calibrate; default: the sim's camera, the paper's)",
+    )
+    parser.add_argument(
         "--token",
         default=os.environ.get(TOKEN_VARIABLE),
         help=f"bearer token, 16+ characters (default: ${TOKEN_VARIABLE})",
@@ -112,6 +120,8 @@ def run(args: argparse.Namespace) -> int:
     }
     if args.data:
         options["data_dir"] = args.data
+    if args.calibration:
+        options["calibration_file"] = args.calibration
     if args.no_home:
         options["home_on_start"] = False
     try:

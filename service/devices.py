@@ -19,9 +19,17 @@ class Devices:
     """Owns the Lab (omnipolar.app.lab) or the reason it could not be opened."""
 
     def __init__(
-        self, camera_uri: str | None, rig_url: str | None, home_on_start: bool | None, lab=None
+        self,
+        camera_uri: str | None,
+        rig_url: str | None,
+        home_on_start: bool | None,
+        lab=None,
+        lab_options: dict | None = None,
     ) -> None:
         self._camera_uri = camera_uri
+        # open_lab's options beyond the devices: camera (the model; None: the sim's default),
+        # image_size.
+        self._lab_options = dict(lab_options or {})
         self._rig_url = rig_url
         self._home_on_start = rig_url is None if home_on_start is None else home_on_start
         self._lab = lab
@@ -40,7 +48,9 @@ class Devices:
             try:
                 from omnipolar.app.lab import open_lab
 
-                self._lab = open_lab(camera_uri=self._camera_uri, rig_url=self._rig_url)
+                self._lab = open_lab(
+                    camera_uri=self._camera_uri, rig_url=self._rig_url, **self._lab_options
+                )
                 if self._home_on_start:
                     self._lab.home()
                 height, width = self._lab.live_frame().shape

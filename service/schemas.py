@@ -34,20 +34,54 @@ class ErrorOut(BaseModel):
 # --- devices ---------------------------------------------------------------------------------
 
 
-class CameraModel(Request):
-    """A camera: mirror, intrinsics K (pixels), camera-to-mirror rotation Rc and mirror rim."""
+class DistortionModel(Request):
+    """OpenCV's radial-tangential lens distortion on the lens's normalised coordinates
+    (omnipolar.camera_record)."""
 
+    model: Literal["radtan"]
+    k1: float
+    k2: float
+    p1: float
+    p2: float
+
+
+class RimCircleModel(Request):
+    center: Pixel = Field(description="centre of the rim fitted in the image, (u, v) px")
+    radius: float = Field(gt=0, description="px")
+
+
+class CameraRecordModel(Request):
+    """The camera record (omnipolar.camera_record, the camera.json of ``omnipolar calibrate``):
+    mirror model and parameters, intrinsics K (pixels), camera-to-mirror rotation Rc, lens
+    distortion, mirror rim, and the image size and rim circle of the images it came from."""
+
+    format: Literal["omnipolar-camera"]
+    version: Literal[1] = Field(description="the record's version; this service reads 1")
     model: Literal[CAMERA_MODELS]
-    mirror_params: list[float] = Field(
-        min_length=1,
-        max_length=2,
-        description="(a, b) mm for hyperbolic / elliptic, (b,) mm for parabolic, (xi,) unified",
+    parameters: dict[str, float] = Field(
+        description="a_mm, b_mm (hyperbolic, elliptic), b_mm (parabolic) or xi (unified)"
     )
     K: Matrix3 = Field(description="intrinsics, pixels: [[fu, s, u0], [0, fv, v0], [0, 0, 1]]")
-    Rc: Matrix3 | None = Field(
-        None, description="camera-to-mirror rotation (None: identity; must be None for unified)"
+    Rc: Matrix3 = Field(description="camera-to-mirror rotation (the identity for unified)")
+    distortion: DistortionModel
+    rim_radius_mm: float | None = Field(gt=0, description="the mirror's rim, mm; null: none")
+    image_size_px: Annotated[list[int], Field(min_length=2, max_length=2)] | None = Field(
+        description="(width, height) of the calibration's images, px; null: not known"
     )
-    rim_radius_mm: float | None = Field(None, gt=0, description="radius of the mirror rim, mm")
+    rim_circle_px: RimCircleModel | None = Field(
+        description="the rim circle fitted in the images; null: not fitted"
+    )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _known_version(cls, data: Any) -> Any:
+        # Before the fields: a record of another version may have other fields.
+        version = data.get("version") if isinstance(data, dict) else None
+        if isinstance(data, dict) and (type(version) is not int or version != 1):
+            raise ValueError(
+                f"camera record version {version!r} is not supported; this service reads version 1"
+            )
+        return data
 
 
 class RigOut(BaseModel):
@@ -191,9 +225,9 @@ class PairOut(BaseModel):
         description="the pipeline's result: E, R (3x3), t (unit 3-vector, X_B = R (X_A - t)), "
         "inliers (N booleans), matches, num_inliers, u_a, u_b ((N, 2) px), "
         "residuals_px, median_residual_px, epipoles_a, epipoles_b ((2, 2) px, null "
-        "rows not imaged), conics ((M, 3, 3)), arcs (polylines of [u, v] px, null "
-        "= break), covariance (5x5), sigma_rotation_deg, sigma_translation_deg, "
-        "timings_ms; and rig: the rig's motion R, t_mm, t_unit with "
+        "rows not imaged), conics ((M, 3, 3), in B's undistorted pixels), arcs (polylines of "
+        "[u, v] real px, null = break), covariance (5x5), sigma_rotation_deg, "
+        "sigma_translation_deg, timings_ms; and rig: the rig's motion R, t_mm, t_unit with "
         "rotation_error_deg and translation_error_deg of the estimate (null when "
         "the frames were not both taken by the lab)"
     )
@@ -207,8 +241,9 @@ class ConicOut(BaseModel):
     target: Literal["a", "b"] = Field(description="image the conic lies in")
     u: Pixel
     conic: Matrix3 = Field(
-        description="C with [u v 1] C [u v 1]^T = 0 in the target image, "
-        "pixels; symmetric, unit Frobenius norm"
+        description="C with [u v 1] C [u v 1]^T = 0 in the target image's undistorted "
+        "pixels (the real pixels when the camera has no lens distortion); symmetric, unit "
+        "Frobenius norm. Draw the arc, which is in real pixels"
     )
     kind: str = Field(description="ellipse, hyperbola, parabola, lines, empty, ...")
     arc: list[Pixel | None] = Field(
@@ -226,22 +261,9 @@ class ConicOut(BaseModel):
 # --- calibration -----------------------------------------------------------------------------
 
 
-class CalibrationIn(Request):
-    camera_id: str | None = Field(
-        None,
-        min_length=1,
-        max_length=300,
-        description="the camera it is for (default: the lab camera)",
-    )
-    model: CameraModel
-    source: str = Field(
-        "user", min_length=1, max_length=200, description="where it comes from (user, calib, ...)"
-    )
-
-
 class CalibrationOut(BaseModel):
     id: str
     camera_id: str
-    model: CameraModel
+    camera: CameraRecordModel = Field(description="the camera record, as it was PUT")
     source: str
     created_ns: int

@@ -50,6 +50,11 @@ class Settings(BaseModel):
     rig_url: str | None = Field(
         None, description="rig serial port / pyserial URL; None: a GRBL emulator on a pty"
     )
+    calibration_file: Path | None = Field(
+        None,
+        description="a camera record (omnipolar calibrate's camera.json) to use as the lab "
+        "camera and the calibration in use; None: the sim's camera (the paper's)",
+    )
     home_on_start: bool | None = Field(
         None, description="home the rig when the lab opens; None: only an emulated rig"
     )
@@ -61,6 +66,19 @@ class Settings(BaseModel):
     stream_fps: float = Field(10.0, gt=0, le=60, description="live stream frames per second")
     stream_width_px: int = Field(512, ge=64, le=4096, description="width of live stream frames")
     pair_workers: int = Field(1, ge=1, le=8, description="threads computing frame pairs")
+
+    @model_validator(mode="after")
+    def _calibration_readable(self) -> Settings:
+        if self.calibration_file is not None:
+            from omnipolar.app.calibration_option import read_calibration
+
+            try:
+                read_calibration(self.calibration_file)
+            except OSError as error:
+                raise ValueError(
+                    f"--calibration: cannot read {self.calibration_file}: {error}"
+                ) from None
+        return self
 
     @model_validator(mode="after")
     def _token_off_loopback(self) -> Settings:

@@ -79,16 +79,17 @@ async function refresh() {
     latest = view;
     drawPattern(view);
     showNumbers(view);
-    if (changed) $("model-json").value = JSON.stringify(view.calibration.model, null, 2);
+    if (changed) $("model-json").value = JSON.stringify(view.calibration.camera, null, 2);
     document.body.dataset.ready = "true";
   } catch (error) {
     omni.say(error.message, true);
   }
 }
 
-async function store(model, source) {
-  const saved = await omni.api("PUT", "/api/calibration",
-    { camera_id: latest.calibration.camera_id, model, source });
+// The body is the camera record itself (what omnipolar calibrate writes as camera.json).
+async function store(record, source) {
+  const query = new URLSearchParams({ camera_id: latest.calibration.camera_id, source });
+  const saved = await omni.api("PUT", `/api/calibration?${query}`, record);
   omni.say(`stored calibration ${saved.id.slice(0, 8)}: later frames and pairs use it`);
   await refresh();
 }
@@ -102,9 +103,9 @@ window.addEventListener("DOMContentLoaded", () => {
   });
   $("use-rim-centre").addEventListener("click", async () => {
     if (!latest || !latest.fitted_rim) return;
-    const model = JSON.parse(JSON.stringify(latest.calibration.model));
-    [model.K[0][2], model.K[1][2]] = latest.fitted_rim.center;
-    try { await store(model, "rim fit (calibration page)"); } catch (error) {
+    const record = JSON.parse(JSON.stringify(latest.calibration.camera));
+    [record.K[0][2], record.K[1][2]] = latest.fitted_rim.center;
+    try { await store(record, "rim fit (calibration page)"); } catch (error) {
       omni.say(error.message, true);
     }
   });

@@ -170,12 +170,12 @@ def test_uploads_with_manual_matches_use_the_calibration_put_for_their_camera(cl
     refused = client.post(f"/api/sessions/{session}/pairs", json=body)
     assert refused.status_code == 409 and "bench-2" in refused.json()["detail"]
 
-    model = camera_to_model(camera)
-    put = client.put("/api/calibration", json={"camera_id": "bench-2", "model": model})
+    record = camera_to_model(camera)  # the camera record, as omnipolar.save_camera writes it
+    put = client.put("/api/calibration", params={"camera_id": "bench-2"}, json=record)
     assert put.status_code == 200, put.text
     got = client.get("/api/calibration", params={"camera_id": "bench-2"}).json()
-    assert got["id"] == put.json()["id"] and got["model"] == model
-    assert camera_from_model(got["model"]).mirror_params == camera.mirror_params
+    assert got["id"] == put.json()["id"] and got["camera"] == record
+    assert camera_from_model(got["camera"]).mirror_params == camera.mirror_params
 
     created = client.post(f"/api/sessions/{session}/pairs", json=body)
     assert created.status_code == 202, created.text
@@ -196,16 +196,16 @@ def test_calibration_in_use_is_the_newest_and_frames_keep_theirs(client):
     camera_id = devices["camera_id"]
     before = client.get("/api/calibration").json()
     assert before["camera_id"] == camera_id
-    changed = dict(before["model"], rim_radius_mm=29.0)
-    put = client.put("/api/calibration", json={"model": changed, "source": "test"}).json()
+    changed = dict(before["camera"], rim_radius_mm=29.0)
+    put = client.put("/api/calibration", params={"source": "test"}, json=changed).json()
     try:
         assert client.get("/api/calibration").json()["id"] == put["id"]
         session = client.post("/api/sessions", json={"name": "calib"}).json()["id"]
         frame = client.post(f"/api/sessions/{session}/capture", json={}).json()
         assert frame["calibration_id"] == put["id"]
     finally:  # the shared server's other tests expect the exact sim model
-        client.put("/api/calibration", json={"model": before["model"], "source": before["source"]})
-    assert client.get("/api/calibration").json()["model"] == before["model"]
+        client.put("/api/calibration", params={"source": before["source"]}, json=before["camera"])
+    assert client.get("/api/calibration").json()["camera"] == before["camera"]
 
 
 def test_openapi_documents_units_and_shapes(client):

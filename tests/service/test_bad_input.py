@@ -4,6 +4,7 @@ never a 500, and the server keeps serving afterwards. One table, one request a r
 from __future__ import annotations
 
 import io
+import json
 
 import numpy as np
 import pytest
@@ -49,6 +50,19 @@ def ids(server, computed_pair) -> dict:
 
 
 JSON = {"Content-Type": "application/json"}
+# A valid camera record (omnipolar.camera_record) the calibration rows spoil one field of.
+RECORD = {
+    "format": "omnipolar-camera",
+    "version": 1,
+    "model": "hyperbolic",
+    "parameters": {"a_mm": 28.1, "b_mm": 23.4},
+    "K": [[900.0, 0.0, 512.0], [0.0, 900.0, 512.0], [0.0, 0.0, 1.0]],
+    "Rc": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+    "distortion": {"model": "radtan", "k1": 0.0, "k2": 0.0, "p1": 0.0, "p2": 0.0},
+    "rim_radius_mm": 30.0,
+    "image_size_px": [1024, 1024],
+    "rim_circle_px": None,
+}
 
 # (name, method, path, options, expected status, words the message must contain)
 CASES = [
@@ -262,13 +276,8 @@ CASES = [
     (
         "calibration with a 2x2 K",
         "PUT",
-        "/api/calibration",
-        {
-            "json": {
-                "camera_id": "x",
-                "model": {"model": "parabolic", "mirror_params": [20.0], "K": [[1, 0], [0, 1]]},
-            }
-        },
+        "/api/calibration?camera_id=x",
+        {"json": dict(RECORD, K=[[1, 0], [0, 1]])},
         422,
         "K",
     ),
@@ -276,51 +285,62 @@ CASES = [
         "calibration of an unknown model",
         "PUT",
         "/api/calibration",
-        {
-            "json": {
-                "model": {
-                    "model": "fisheye",
-                    "mirror_params": [1.0],
-                    "K": [[1, 0, 0], [0, 1, 0], [0, 0, 1]],
-                }
-            }
-        },
+        {"json": dict(RECORD, model="fisheye")},
         422,
         "model",
     ),
     (
         "calibration with a negative mirror",
         "PUT",
-        "/api/calibration",
-        {
-            "json": {
-                "camera_id": "x",
-                "model": {
-                    "model": "hyperbolic",
-                    "mirror_params": [-1.0, 2.0],
-                    "K": [[900, 0, 512], [0, 900, 512], [0, 0, 1]],
-                },
-            }
-        },
+        "/api/calibration?camera_id=x",
+        {"json": dict(RECORD, parameters={"a_mm": -1.0, "b_mm": 2.0})},
         422,
         "must be a finite number > 0",
     ),
     (
         "calibration with too few parameters",
         "PUT",
-        "/api/calibration",
+        "/api/calibration?camera_id=x",
+        {"json": dict(RECORD, parameters={"a_mm": 1.0})},
+        422,
+        "b_mm",
+    ),
+    (
+        "calibration in the format before the camera record",
+        "PUT",
+        "/api/calibration?camera_id=x",
+        {"json": {"model": "unified", "mirror_params": [1.0], "K": RECORD["K"]}},
+        422,
+        "version",
+    ),
+    (
+        "calibration from a future version",
+        "PUT",
+        "/api/calibration?camera_id=x",
+        {"json": dict(RECORD, version=2, lens={"model": "kannala-brandt"})},
+        422,
+        "camera record version 2 is not supported",
+    ),
+    (
+        "calibration with a non-rotation Rc",
+        "PUT",
+        "/api/calibration?camera_id=x",
+        {"json": dict(RECORD, Rc=[[1, 0.1, 0], [0, 1, 0], [0, 0, 1]])},
+        422,
+        "rotation",
+    ),
+    (
+        "calibration with a NaN distortion",
+        "PUT",
+        "/api/calibration?camera_id=x",
         {
-            "json": {
-                "camera_id": "x",
-                "model": {
-                    "model": "hyperbolic",
-                    "mirror_params": [1.0],
-                    "K": [[900, 0, 512], [0, 900, 512], [0, 0, 1]],
-                },
-            }
+            "content": json.dumps(
+                dict(RECORD, distortion=dict(RECORD["distortion"], k1=float("nan")))
+            ),
+            "headers": JSON,
         },
         422,
-        "mirror_params",
+        "k1",
     ),
     (
         "calibration of an unknown camera",

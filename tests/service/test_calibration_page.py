@@ -23,7 +23,7 @@ RIM_FIT_TOLERANCE_PX = 1.0
 
 def test_pattern_lies_on_its_elevations_and_azimuths(client):
     view = client.get("/api/calibration/live").json()
-    camera = camera_from_model(view["calibration"]["model"])
+    camera = camera_from_model(view["calibration"]["camera"])
     pattern = view["pattern"]
     assert len(pattern["elevation_circles"]) >= 5 and len(pattern["azimuth_lines"]) == 12
     for circle in pattern["elevation_circles"]:
@@ -77,18 +77,18 @@ def test_page_draws_the_pattern_and_stores_a_calibration(server, browser, tmp_pa
         ARTIFACTS.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(shot, ARTIFACTS / "calibration.png")
 
-        model = dict(before["model"], rim_radius_mm=29.5)
-        page.fill("#model-json", json.dumps(model))
+        record = dict(before["camera"], rim_radius_mm=29.5)
+        page.fill("#model-json", json.dumps(record))
         page.click("#save-model")
         wait_js(page, f"document.body.dataset.calibrationId !== '{before['id']}'")
         with server.client() as c:
             now = c.get("/api/calibration").json()
-        assert now["source"] == "calibration page" and now["model"]["rim_radius_mm"] == 29.5
+        assert now["source"] == "calibration page" and now["camera"]["rim_radius_mm"] == 29.5
         assert errors == []
     finally:
         page.close()
         with server.client() as c:  # the shared server's other tests expect the sim model
-            c.put("/api/calibration", json={"model": before["model"], "source": before["source"]})
+            c.put("/api/calibration", params={"source": before["source"]}, json=before["camera"])
 
 
 def test_alignment_numbers_when_calib_can_align(client):
