@@ -109,3 +109,32 @@ def test_serve_refuses_a_bad_calibration_file(tmp_path, capsys):
     code = omnipolar_main(["serve", "--data", str(tmp_path), "--calibration", str(bad)])
     assert code == 2
     assert "version 7 is not supported" in capsys.readouterr().err
+
+
+def test_a_calibration_stored_before_the_record_is_served_as_one(tmp_path):
+    """A data folder written before the camera record holds the older calibration JSON; it is
+    served as a record (without distortion) with the same camera."""
+    from omnipolar.service.store import Store
+
+    K = [[1300.0, 0.0, 511.5], [0.0, 1300.0, 511.5], [0.0, 0.0, 1.0]]
+    older = {
+        "model": "hyperbolic",
+        "mirror_params": [28.1, 23.4],
+        "K": K,
+        "Rc": None,
+        "rim_radius_mm": 30.0,
+    }
+    store = Store(tmp_path / "data")
+    store.add_calibration("old-bench", older, "before the record")
+    store.close()
+    server = start_server(tmp_path / "data")
+    try:
+        with server.client() as c:
+            got = c.get("/api/calibration", params={"camera_id": "old-bench"}).json()
+    finally:
+        server.stop()
+    record = got["camera"]
+    assert record["format"] == "omnipolar-camera" and record["version"] == 1
+    assert record["parameters"] == {"a_mm": 28.1, "b_mm": 23.4} and record["K"] == K
+    assert record["distortion"] == {"model": "radtan", "k1": 0.0, "k2": 0.0, "p1": 0.0, "p2": 0.0}
+    assert record["rim_radius_mm"] == 30.0 and record["image_size_px"] is None
