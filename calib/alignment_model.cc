@@ -56,8 +56,8 @@ MisplacedCamera::MisplacedCamera(const Camera& nominal, const Misplacement& misp
   center_ = Eigen::Vector3d(0.0, 0.0, -2.0 * e_) + misplacement.offset_mm;
   lens_from_mirror_ = nominal.Rc() * TiltRotation(misplacement.tilt_rad).transpose();
   optical_axis_ = lens_from_mirror_.transpose() * Eigen::Vector3d::UnitZ();
-  distortion_ = distortion;
-  distorted_ = !IsZero(distortion);
+  distortion_ = IsZero(distortion) ? nominal.distortion() : distortion;
+  distorted_ = !IsZero(distortion_);
   camera_radius_mm_ = camera_radius_mm > 0.0 ? camera_radius_mm
                                              : 2.0 * e_ * std::tan(kDefaultReflectionHalfAngleRad);
 }

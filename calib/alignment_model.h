@@ -3,7 +3,8 @@
 // centre by the tilt, a rotation vector (x, y, 0) of the mirror frame F: Q = exp([tilt]x). The
 // lens frame from F is Rc Q^T (the sim's convention, capture/sim/sim_truth.h), and the lens may
 // have OpenCV's radial-tangential distortion: u = K [Distort(c_x / c_z, c_y / c_z); 1] for the
-// lens-frame ray c = Rc Q^T (m - C).
+// lens-frame ray c = Rc Q^T (m - C): the distortion given, else the
+// nominal camera's own (its LensScale is 1 for both mirrors).
 //
 // Off F' the system has no single viewpoint, so a scene point is projected by finding the
 // mirror point whose reflection of the ray from C passes through it (or leaves along a

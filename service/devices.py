@@ -25,9 +25,13 @@ class Devices:
         home_on_start: bool | None,
         lab=None,
         rig_model_path=None,
+        lab_options: dict | None = None,
     ) -> None:
         self._camera_uri = camera_uri
         self._rig_model_path = rig_model_path
+        # open_lab's options beyond the devices: camera (the model; None: the sim's default),
+        # image_size.
+        self._lab_options = dict(lab_options or {})
         self._rig_url = rig_url
         self._home_on_start = rig_url is None if home_on_start is None else home_on_start
         self._lab = lab
@@ -51,6 +55,7 @@ class Devices:
                     camera_uri=self._camera_uri,
                     rig_url=self._rig_url,
                     rig_model=rig_model_from(self._rig_model_path),
+                    **self._lab_options,
                 )
                 if self._home_on_start:
                     self._lab.home()

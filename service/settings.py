@@ -53,6 +53,11 @@ class Settings(BaseModel):
     rig_model_path: Path | None = Field(
         None, description="rig model TOML for the rig's motions; None: the built-in bench"
     )
+    calibration_file: Path | None = Field(
+        None,
+        description="a camera record (omnipolar calibrate's camera.json) to use as the lab "
+        "camera and the calibration in use; None: the sim's camera (the paper's)",
+    )
     home_on_start: bool | None = Field(
         None, description="home the rig when the lab opens; None: only an emulated rig"
     )
@@ -69,6 +74,19 @@ class Settings(BaseModel):
         description="test only: every job, once computing, waits until this file exists "
         "(so that a test can kill the service at that point)",
     )
+
+    @model_validator(mode="after")
+    def _calibration_readable(self) -> Settings:
+        if self.calibration_file is not None:
+            from omnipolar.app.calibration_option import read_calibration
+
+            try:
+                read_calibration(self.calibration_file)
+            except OSError as error:
+                raise ValueError(
+                    f"--calibration: cannot read {self.calibration_file}: {error}"
+                ) from None
+        return self
 
     @model_validator(mode="after")
     def _token_off_loopback(self) -> Settings:

@@ -20,6 +20,7 @@ CORE = (
     "omnipolar.calib",
     "omnipolar.pipeline",
     "omnipolar.cameras",
+    "omnipolar.camera_record",
     "omnipolar.metrics",
     "omnipolar.files",
 )  # with the bindings (omnipolar._core) and omnipolar/__init__.py
