@@ -176,6 +176,18 @@ bool AravisBackend::IsZeroCopy(const Frame& frame) const {
   return impl_->session && impl_->session->pool && impl_->session->pool->Contains(frame.data);
 }
 
+Result<double> AravisBackend::DeviceFrameRateHz() const {
+  ArvCamera* camera = impl_->camera.get();
+  if (camera == nullptr) return Status(ErrorCode::kWrongState, "the camera is not open");
+  GErrorSlot e;
+  const bool available = arv_camera_is_frame_rate_available(camera, e.out());
+  e.clear();
+  if (!available) return Status(ErrorCode::kUnsupported, "the camera has no frame-rate feature");
+  const double rate = arv_camera_get_frame_rate(camera, e.out());
+  if (Status s = impl_->Check(e, "reading the frame rate"); !s.ok()) return s;
+  return rate;
+}
+
 Status AravisBackend::OpenDevice() {
   Impl& d = *impl_;
   GErrorSlot e;

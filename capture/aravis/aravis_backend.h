@@ -77,6 +77,11 @@ class AravisBackend : public Backend {
   // benchmark's copies-per-frame figure; false for a frame of another backend.
   bool IsZeroCopy(const Frame& frame) const;
 
+  // The frame rate the device holds now, read back from it (AcquisitionFrameRate): what a
+  // configuration really set, which host timestamps only estimate. kWrongState before Open,
+  // kUnsupported for a camera without the feature.
+  Result<double> DeviceFrameRateHz() const;
+
  protected:
   Status OpenDevice() override;
   Negotiation ValidateConfig(const CaptureConfig& requested) const override;

@@ -544,6 +544,10 @@ TEST_P(ProjectCameraFixture, AppliesFrameRateExposureAndGain) {
   Result<Negotiation> n = camera.Configure(c);
   ASSERT_TRUE(n.ok()) << n.status().ToString();
   EXPECT_EQ(n->validity, ConfigValidity::kValid);
+  // The rate the device holds, read back: the configuration's effect, not a timing.
+  Result<double> rate = camera.DeviceFrameRateHz();
+  ASSERT_TRUE(rate.ok()) << rate.status().ToString();
+  EXPECT_NEAR(rate.value(), 50.0, 1e-6);
   ASSERT_TRUE(camera.Start().ok());
   std::optional<Frame> previous;
   std::vector<double> periods_ms;
@@ -558,13 +562,13 @@ TEST_P(ProjectCameraFixture, AppliesFrameRateExposureAndGain) {
     }
     previous = frame.value();
   }
-  // 50 Hz: 20 ms a frame. Host timestamps carry the receiver's scheduling jitter (a loaded CI
-  // machine delays a frame by tens of ms now and then), so the median interval is compared.
+  // Host timestamps carry the receiver's and the peer's scheduling (a loaded machine delays
+  // frames by tens of ms), so the interval they show is printed, never asserted.
   ASSERT_GE(periods_ms.size(), 10u);
   std::nth_element(periods_ms.begin(), periods_ms.begin() + periods_ms.size() / 2,
                    periods_ms.end());
-  const double period_ms = periods_ms[periods_ms.size() / 2];
-  EXPECT_NEAR(period_ms, 20.0, 2.0);
+  std::printf("[ figure ] at 50 Hz the median host-timestamp interval was %.2f ms\n",
+              periods_ms[periods_ms.size() / 2]);
 }
 
 TEST_P(ProjectCameraFixture, StreamsEveryPixelFormatPixelExact) {

@@ -1,8 +1,9 @@
-"""A camera as a JSON-able dict, the form in which it travels: recorded in a sweep's
-sweep.json and carried by every batch task to the worker that rebuilds it.
+"""A camera in the form in which it travels: the camera record (omnipolar.camera_record),
+recorded in a sweep's sweep.json and carried by every batch task to the worker that rebuilds
+it, distortion included.
 
-This is the one place that knows the form (model name, mirror parameters, K, Rc, rim), so that
-it can become the project's versioned camera record without touching its callers.
+Sweeps recorded before the record existed hold an older plain form (model, mirror_params, K,
+Rc, rim_radius, no distortion); it is still read, so that their batches keep running.
 """
 
 from __future__ import annotations
@@ -10,8 +11,9 @@ from __future__ import annotations
 import numpy as np
 
 import omnipolar as op
+from omnipolar.camera_record import camera_record_from_dict, camera_record_to_dict
 
-_MIRROR_PARAMETERS = {
+_PLAIN_PARAMETERS = {
     "hyperbolic": ("a", "b"),
     "elliptic": ("a", "b"),
     "parabolic": ("b",),
@@ -19,27 +21,27 @@ _MIRROR_PARAMETERS = {
 }
 
 
-def camera_payload(cam) -> dict:
-    """The camera as plain data (no native object travels between processes)."""
-    payload = {
-        "model": cam.model,
-        "mirror_params": [float(v) for v in cam.mirror_params],
-        "K": np.asarray(cam.K, dtype=float).tolist(),
-    }
-    if cam.model != "unified":
-        payload["Rc"] = np.asarray(cam.Rc, dtype=float).tolist()
-        payload["rim_radius"] = cam.rim_radius
-    return payload
+def camera_payload(cam, *, image_size=None) -> dict:
+    """The camera record of `cam` as a dict (no native object travels between processes)."""
+    return camera_record_to_dict(cam, image_size=image_size)
 
 
 def camera_from_payload(payload: dict):
-    """The camera that ``camera_payload`` described; ValueError names what is missing."""
+    """The camera that ``camera_payload`` (or a sweep before it) described; ValueError names
+    what is wrong."""
+    if isinstance(payload, dict) and "format" in payload:
+        return camera_record_from_dict(payload, source="camera payload").camera
+    return _camera_from_plain(payload)
+
+
+def _camera_from_plain(payload) -> object:
     model = payload.get("model") if isinstance(payload, dict) else None
-    if model not in _MIRROR_PARAMETERS:
+    if model not in _PLAIN_PARAMETERS:
         raise ValueError(
-            f"camera payload: model must be one of {sorted(_MIRROR_PARAMETERS)}, got {model!r}"
+            f"camera payload: not a camera record, and model must be one of "
+            f"{sorted(_PLAIN_PARAMETERS)}, got {model!r}"
         )
-    names = _MIRROR_PARAMETERS[model]
+    names = _PLAIN_PARAMETERS[model]
     values = payload.get("mirror_params")
     if not isinstance(values, list) or len(values) != len(names):
         raise ValueError(
@@ -61,12 +63,13 @@ def camera_from_payload(payload: dict):
 
 def scaled_camera(cam, factor: float):
     """The same camera imaged at ``factor`` times the resolution (pixel centres at integers:
-    u' = (u + 0.5) factor - 0.5), e.g. the paper's 1024 px camera at 512 px."""
+    u' = (u + 0.5) factor - 0.5), e.g. the paper's 1024 px camera at 512 px. The distortion acts
+    on normalised lens coordinates, so it carries over unchanged."""
     if not factor > 0:
         raise ValueError(f"scale factor must be > 0, got {factor}")
-    payload = camera_payload(cam)
-    K = np.asarray(payload["K"])
+    record = camera_record_to_dict(cam)
+    K = np.asarray(record["K"])
     K[:2, :] *= factor
     K[:2, 2] += 0.5 * factor - 0.5
-    payload["K"] = K.tolist()
-    return camera_from_payload(payload)
+    record["K"] = K.tolist()
+    return camera_record_from_dict(record).camera

@@ -62,7 +62,7 @@ def run_sweep(
         out_dir,
         plan,
         rig_model_toml,
-        camera_payload(camera),
+        camera_payload(camera, image_size=(size_px, size_px)),
         {"camera_uri": camera_uri, "rig_url": rig_url, "size_px": size_px},
     )
     done = set(sweep.frames())
