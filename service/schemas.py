@@ -79,6 +79,12 @@ class CameraRecordModel(Request):
     @classmethod
     def _known_version(cls, data: Any) -> Any:
         # Before the fields: a record of another version may have other fields.
+        if isinstance(data, dict) and "format" not in data and "version" not in data:
+            raise ValueError(
+                'not a camera record (no "format": "omnipolar-camera", no "version"): the body '
+                "is the camera.json of omnipolar calibrate (omnipolar.save_camera); the older "
+                'calibration JSON ({"model": ...}) is not read'
+            )
         version = data.get("version") if isinstance(data, dict) else None
         if isinstance(data, dict) and (type(version) is not int or version != 1):
             raise ValueError(

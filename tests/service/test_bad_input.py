@@ -311,7 +311,7 @@ CASES = [
         "/api/calibration?camera_id=x",
         {"json": {"model": "unified", "mirror_params": [1.0], "K": RECORD["K"]}},
         422,
-        "version",
+        "not a camera record",
     ),
     (
         "calibration from a future version",

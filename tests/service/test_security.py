@@ -9,10 +9,13 @@ import subprocess
 import sys
 
 import httpx
+import numpy as np
 import pytest
 from pydantic import ValidationError
 from service_harness import TEST_CAMERA_URI, start_server
 
+import omnipolar as op
+from omnipolar.camera_record import camera_record_to_dict
 from omnipolar.service import Settings
 from omnipolar.service.store import Store
 
@@ -76,15 +79,10 @@ WRITES = [
     ("POST", "/api/rig/stop", None),
     (
         "PUT",
-        "/api/calibration",
-        {
-            "camera_id": "x",
-            "model": {
-                "model": "parabolic",
-                "mirror_params": [20.0],
-                "K": [[9, 0, 5], [0, 9, 5], [0, 0, 1]],
-            },
-        },
+        "/api/calibration?camera_id=x",
+        camera_record_to_dict(
+            op.ParabolicCamera(20.0, np.array([[9.0, 0, 5], [0, 9, 5], [0, 0, 1]]))
+        ),
     ),
 ]
 
