@@ -62,6 +62,13 @@ def test_once_on_an_exact_camera_says_aligned():
     assert "ALIGNED" in run.stdout, run.stdout
 
 
+def _default_sigint() -> None:
+    """In the child: Ctrl-C as a terminal delivers it, also when the tests run in a background
+    job (whose children inherit SIGINT ignored, so that Python never raises it: the loop would
+    run on)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_the_live_loop_prints_estimates_until_ctrl_c():
     process = subprocess.Popen(
         [
@@ -75,6 +82,7 @@ def test_the_live_loop_prints_estimates_until_ctrl_c():
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_default_sigint,
     )
     try:
         lines = []
