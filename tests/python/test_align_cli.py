@@ -103,3 +103,56 @@ def test_a_bad_camera_is_reported_by_name_and_exits_2():
     assert "omnipolar align: error:" in run.stderr and "tilt_deg" in run.stderr, run.stderr
     run = align("--distortion", "0.1,0.2", "--once")
     assert run.returncode == 2 and "k1,k2,p1,p2" in run.stderr, run.stderr
+
+
+def test_calibration_is_the_camera_align_believes(tmp_path):
+    """--calibration FILE: the record's camera, its lens included, is what the frame is compared
+    with. The sim's truth is named explicitly (camera=the paper's record, with the lens and the
+    misplacement on top), since the sim otherwise renders through the believed camera."""
+    import omnipolar as op
+    from omnipolar.cameras import paper_camera
+
+    truth = tmp_path / "paper.json"
+    op.save_camera(paper_camera(), truth, image_size=(1024, 1024))
+    lens = (-0.05, 0.01, 0.001, -0.001)
+    nominal = paper_camera()
+    believed = tmp_path / "camera.json"
+    op.save_camera(
+        op.HyperbolicCamera(28.1, 23.4, nominal.K, rim_radius=30.0, distortion=lens),
+        believed,
+        image_size=(1024, 1024),
+    )
+    uri = (
+        f"sim://?noise=1&offset_mm=0.8,-0.6,1.5&tilt_deg=0.5,-0.3&camera={truth}"
+        f"&distortion={','.join(map(str, lens))}"
+    )
+    run = align("--camera", uri, "--calibration", str(believed), "--once", "--json")
+    assert run.returncode == 0, run.stderr
+    answer = json.loads(run.stdout)
+    assert np.allclose(answer["offset_mm"], [0.8, -0.6, 1.5], atol=OFFSET_TOLERANCE_MM), answer
+    assert np.allclose(answer["tilt_deg"], [0.5, -0.3], atol=TILT_TOLERANCE_DEG), answer
+    assert answer["determined"] == [True] * 5, answer
+    # The same frame believed through the paper's camera (no lens): the corners do not fit.
+    run = align("--camera", uri, "--once", "--json")
+    assert run.returncode == 0, run.stderr
+    assert json.loads(run.stdout)["determined"] == [False] * 5, run.stdout
+
+
+def test_a_calibrated_lens_and_distortion_together_are_a_usage_error(tmp_path):
+    import omnipolar as op
+    from omnipolar.cameras import paper_camera
+
+    nominal = paper_camera()
+    believed = tmp_path / "camera.json"
+    op.save_camera(
+        op.HyperbolicCamera(28.1, 23.4, nominal.K, rim_radius=30.0, distortion=(-0.05, 0, 0, 0)),
+        believed,
+        image_size=(1024, 1024),
+    )
+    run = align("--calibration", str(believed), "--distortion", "0.1,0,0,0", "--once")
+    assert run.returncode == 2, run.stderr
+    assert "--calibration" in run.stderr and "--distortion" in run.stderr, run.stderr
+    unbounded = tmp_path / "unified.json"
+    op.save_camera(op.UnifiedCamera(0.9, nominal.K), unbounded, image_size=(1024, 1024))
+    run = align("--calibration", str(unbounded), "--once")
+    assert run.returncode == 2 and "hyperbolic or elliptic" in run.stderr, run.stderr

@@ -3,6 +3,7 @@
     omnipolar align                           # the lab's sim, its room's boards; Ctrl-C stops
     omnipolar align --once --json                    # one estimate as JSON
     omnipolar align --camera aravis://10.0.0.7 --target lab_target.toml
+    omnipolar align --calibration out/calib/camera.json   # believe a calibrated lens
 
 The live loop prints one line per frame: the estimated offset (mm) and tilt (deg) with their
 sigmas, and the advice, which names a move only for what the frame determines. ``--once --json``
@@ -19,6 +20,7 @@ import argparse
 import json
 import sys
 import time
+from pathlib import Path
 from urllib.parse import parse_qs, urlsplit
 
 DEFAULT_CAMERA = "sim://?scene=room&noise=1"
@@ -34,17 +36,30 @@ def _sim_scene(uri: str) -> str | None:
 
 
 def _believed_camera(args: argparse.Namespace):
-    """The camera model the software believes in, and its lens distortion."""
+    """The camera model the software believes in, and the lens distortion to give align_to_target
+    (None: the camera's own). --calibration's record is believed as it is, distortion included;
+    a second distortion on top of a calibrated one would be a guess about which is right."""
     from omnipolar.cameras import paper_camera
 
-    if args.calibration is not None:
-        # The camera record (omnipolar.load_camera) is not in this build yet; until it is,
-        # the paper's camera is the only one align can believe in.
+    if args.calibration is None:
+        return paper_camera(), args.distortion
+    from omnipolar.app.calibration_option import read_calibration
+
+    camera = read_calibration(args.calibration).camera
+    if camera.model not in ("hyperbolic", "elliptic") or camera.rim_radius is None:
         raise ValueError(
-            f"--calibration {args.calibration}: camera records are not available in this build "
-            "(omnipolar.load_camera); align uses the paper's camera"
+            f"--calibration {args.calibration}: alignment needs a hyperbolic or elliptic camera "
+            f"with its rim (rim_radius_mm), got a {camera.model} camera"
+            + (" without a rim" if camera.model in ("hyperbolic", "elliptic") else "")
+            + " (omnipolar calibrate --model hyperbolic --mirror-scale-mm A --rim-radius-mm R)"
         )
-    return paper_camera(), args.distortion
+    if args.distortion is not None and any(v != 0.0 for v in camera.distortion):
+        raise ValueError(
+            f"--calibration {args.calibration} already has a lens distortion "
+            f"{[float(v) for v in camera.distortion]}, and --distortion "
+            f"{list(args.distortion)} was given too: give one of them"
+        )
+    return camera, args.distortion
 
 
 def _distortion(text: str):
@@ -160,7 +175,11 @@ def register(commands: argparse._SubParsersAction) -> None:
     )
     align.add_argument(
         "--calibration",
-        help="the camera record (JSON) the software believes in (default: the paper's camera)",
+        type=Path,
+        metavar="FILE",
+        help="the camera record (the camera.json of omnipolar calibrate, or an OpenCV omnidir / "
+        "Kalibr YAML) the software believes in, its lens distortion included (default: the "
+        "paper's camera)",
     )
     align.add_argument(
         "--distortion",

@@ -1,7 +1,8 @@
 """`omnipolar calibrate`: checkerboard views -> corners -> rim -> calibration -> report.
 
     omnipolar calibrate FOLDER_OR_REPLAY --board 6x8 --square-mm 42 --model parabolic \\
-        [--distortion none|radtan] [--out DIR] [--export-opencv FILE.yml]
+        [--board 9x6 --square-mm 100 ...] [--distortion none|radtan] [--out DIR]
+        [--mirror-scale-mm A] [--rim-radius-mm R] [--export-opencv FILE.yml]
         [--export-kalibr FILE.yaml] [--rim-mask]
 
 Writes DIR/camera.json, the camera record (omnipolar.camera_record: the fitted camera with its
@@ -15,6 +16,14 @@ sidecars, or replay://FOLDER), read through omnipolar.capture's replay backend. 
 the number of INNER corners, columns x rows. Exit status 2 with a message on bad input or when
 no view shows the board.
 
+Several boards in one scene (a lab's walls, the sim's room): give --board and --square-mm once
+per board, in pairs. Every image is searched for each board, the largest first, and a board found
+is painted out of the search for the rest, so a smaller pattern cannot be found inside a larger
+board; each board found is a view of its own (its own pose). --mirror-scale-mm is the mirror's
+data-sheet size (a for hyperbolic and elliptic mirrors, b for the parabolic; images cannot tell
+it, docs/design.md §7) and --rim-radius-mm its rim: with both, the camera record is in the
+mirror's millimetres, as `omnipolar align --calibration` needs.
+
 Also runnable as `python -m omnipolar calibrate ...`.
 """
 
@@ -26,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from omnipolar.cameras import CAMERA_MODELS
+from omnipolar.cameras import CAMERA_MODELS, make_camera
 
 _IMAGE_SUFFIXES = {".png", ".pgm", ".ppm", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"}
 
@@ -109,8 +118,59 @@ def _positive(text: str) -> float:
     except ValueError:
         value = float("nan")
     if not value > 0.0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"--square-mm must be a number > 0, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected a number > 0 (mm), got {text!r}")
     return value
+
+
+def board_specs(boards, squares) -> list[tuple[tuple[int, int], float]]:
+    """((cols, rows), square_mm) per board, largest first; --square-mm once for all boards or
+    once per --board, in the same order."""
+    if len(squares) not in (1, len(boards)):
+        raise ValueError(
+            f"--square-mm must be given once or once per --board ({len(boards)}), "
+            f"got {len(squares)}"
+        )
+    specs = list(zip(boards, squares * len(boards) if len(squares) == 1 else squares))
+    if len({size for size, _ in specs}) != len(specs):
+        raise ValueError(f"each --board size once, got {[f'{c}x{r}' for (c, r), _ in specs]}")
+    return sorted(specs, key=lambda spec: -spec[0][0] * spec[0][1])
+
+
+# A board found is painted out of the search for the next ones: discs of this many corner
+# spacings round its inner corners cover its outer squares and its white margin.
+_FOUND_BOARD_MARGIN_SPACINGS = 1.6
+
+
+def without_board(mask: np.ndarray, corners: np.ndarray, cols: int) -> np.ndarray:
+    """`mask` (uint8, 255 where a board may be) with the board of `corners` painted out."""
+    grid = corners.reshape(-1, cols, 2)
+    steps = np.concatenate(
+        [np.hypot(*np.diff(grid, axis=1).reshape(-1, 2).T), np.hypot(*np.diff(grid, axis=0).reshape(-1, 2).T)]
+    )
+    radius = _FOUND_BOARD_MARGIN_SPACINGS * float(np.median(steps))
+    lo = np.maximum(np.floor(corners.min(axis=0) - radius), 0).astype(int)
+    hi = np.minimum(np.ceil(corners.max(axis=0) + radius), [mask.shape[1] - 1, mask.shape[0] - 1])
+    hi = hi.astype(int)
+    v, u = np.mgrid[lo[1] : hi[1] + 1, lo[0] : hi[0] + 1]
+    near = np.zeros(u.shape, bool)
+    for cu, cv in corners:
+        near |= (u - cu) ** 2 + (v - cv) ** 2 <= radius**2
+    out = mask.copy()
+    out[lo[1] : hi[1] + 1, lo[0] : hi[0] + 1][near] = 0
+    return out
+
+
+def detect_boards(image, specs, mask, detect) -> list[dict]:
+    """One detection report per board spec (largest first), each found board painted out of
+    the search for the following ones. detect(image, (cols, rows), mask) -> report dict."""
+    reports = []
+    for (cols, rows), _ in specs:
+        found = detect(image, (cols, rows), mask)
+        reports.append(found)
+        if found["corners"] is not None and len(specs) > 1:
+            base = mask if mask is not None else np.full(image.shape, 255, np.uint8)
+            mask = without_board(base, np.asarray(found["corners"]), cols)
+    return reports
 
 
 def board_points(cols: int, rows: int, square_mm: float) -> np.ndarray:
@@ -144,7 +204,9 @@ def run(args) -> int:
     from omnipolar.camera_record import save_camera
 
     names, images = read_views(args.source)
-    cols, rows = args.board
+    specs = board_specs(args.board, args.square_mm)
+    if args.rim_radius_mm is not None and args.model == "unified":
+        raise ValueError("--rim-radius-mm: the unified model has no mirror rim")
 
     # The rim of the first view that has one; the report draws it and the coverage is measured
     # against it. A calibration does not need it, so a failed fit only leaves it out.
@@ -161,36 +223,54 @@ def run(args) -> int:
             raise ValueError("--rim-mask: no mirror rim found in any view")
         mask = rim_disc_mask(images[0].shape, rim.center, rim.radius * (1 + _RIM_MASK_GROWTH))
 
-    detections, image_points = [], []
-    for image in tqdm(images, desc="corners", unit="view", disable=args.quiet):
-        found = _calib._detect_board(image, (cols, rows), mask)
-        detections.append(found)
-        image_points.append(found["corners"])
+    # One calibration view per board found: (image, board) pairs, in image order.
+    view_names, objects, detections, image_points = [], [], [], []
+    for name, image in tqdm(
+        list(zip(names, images)), desc="corners", unit="view", disable=args.quiet
+    ):
+        for ((cols, rows), square), found in zip(
+            specs, detect_boards(image, specs, mask, _calib._detect_board)
+        ):
+            view_names.append(name if len(specs) == 1 else f"{name} {cols}x{rows}")
+            objects.append(board_points(cols, rows, square))
+            detections.append(found)
+            image_points.append(found["corners"])
     detected = [i for i, p in enumerate(image_points) if p is not None]
     if not detected:
+        boards = " or ".join(f"{c}x{r}" for (c, r), _ in specs)
         raise ValueError(
-            f"no view of {len(images)} shows a board of {cols}x{rows} inner corners "
+            f"no view of {len(images)} shows a board of {boards} inner corners "
             f"(check --board: it counts inner corners, columns x rows)"
         )
 
     height, width = images[0].shape
-    board = board_points(cols, rows, args.square_mm)
     result = calib.calibrate(
-        [board] * len(images),
+        objects,
         image_points,
         model=args.model,
         image_size=(width, height),
         distortion=args.distortion,
         loss=args.loss,
         fix_skew=args.export_kalibr is not None,
+        mirror_scale_mm=args.mirror_scale_mm,
     )
+    if args.rim_radius_mm is not None:
+        cam = result.camera
+        result.camera = make_camera(
+            cam.model,
+            cam.mirror_params,
+            cam.K,
+            Rc=cam.Rc,
+            rim_radius_mm=args.rim_radius_mm,
+            distortion=cam.distortion,
+        )
     out = Path(args.out)
     html_path = write_report(
         out,
         result,
-        [board] * len(images),
+        objects,
         image_points,
-        view_names=names,
+        view_names=view_names,
         rim=rim,
         image=rim_image,
         detections=detections,
@@ -208,7 +288,7 @@ def run(args) -> int:
     used = sum(pose is not None for pose in result.poses)
     print(
         f"{args.model}: RMS {result.rms_px:.3f} px over {result.corners_used} corners of "
-        f"{used} of {len(images)} views ({len(images) - len(detected)} without a board, "
+        f"{used} of {len(objects)} views ({len(objects) - len(detected)} without a board, "
         f"{len(detected) - used} rejected)"
     )
     K = result.camera.K
@@ -222,7 +302,10 @@ def run(args) -> int:
         )
     )
     for i, reason in result.rejected:
-        print(f"  not used {names[i]}: {reason if i in detected else detections[i]['reason']}")
+        print(
+            f"  not used {view_names[i]}: "
+            f"{reason if i in detected else detections[i]['reason']}"
+        )
     if rim is not None:
         print(
             f"  rim: centre ({rim.center[0]:.2f}, {rim.center[1]:.2f}) px, radius "
@@ -251,15 +334,31 @@ def register(subparsers) -> None:
         "--board",
         type=_board,
         required=True,
+        action="append",
         metavar="COLSxROWS",
-        help="inner corners of the board, columns x rows (e.g. 6x8)",
+        help="inner corners of the board, columns x rows (e.g. 6x8); once per board of a "
+        "scene with several",
     )
     p.add_argument(
         "--square-mm",
         type=_positive,
         required=True,
+        action="append",
         metavar="S",
-        help="side of a board square (mm)",
+        help="side of a board square (mm); once, or once per --board in the same order",
+    )
+    p.add_argument(
+        "--mirror-scale-mm",
+        type=_positive,
+        metavar="A",
+        help="the mirror's size from its data sheet (a of a hyperbolic or elliptic mirror, b of "
+        "a parabolic one; default 1 mm: only the mirror's shape is then meaningful)",
+    )
+    p.add_argument(
+        "--rim-radius-mm",
+        type=_positive,
+        metavar="R",
+        help="the mirror's rim radius (mm) for the camera record (default: none)",
     )
     p.add_argument(
         "--model", choices=CAMERA_MODELS, default="unified", help="camera model (default: unified)"
