@@ -145,7 +145,10 @@ def without_board(mask: np.ndarray, corners: np.ndarray, cols: int) -> np.ndarra
     """`mask` (uint8, 255 where a board may be) with the board of `corners` painted out."""
     grid = corners.reshape(-1, cols, 2)
     steps = np.concatenate(
-        [np.hypot(*np.diff(grid, axis=1).reshape(-1, 2).T), np.hypot(*np.diff(grid, axis=0).reshape(-1, 2).T)]
+        [
+            np.hypot(*np.diff(grid, axis=1).reshape(-1, 2).T),
+            np.hypot(*np.diff(grid, axis=0).reshape(-1, 2).T),
+        ]
     )
     radius = _FOUND_BOARD_MARGIN_SPACINGS * float(np.median(steps))
     lo = np.maximum(np.floor(corners.min(axis=0) - radius), 0).astype(int)
@@ -302,10 +305,7 @@ def run(args) -> int:
         )
     )
     for i, reason in result.rejected:
-        print(
-            f"  not used {view_names[i]}: "
-            f"{reason if i in detected else detections[i]['reason']}"
-        )
+        print(f"  not used {view_names[i]}: {reason if i in detected else detections[i]['reason']}")
     if rim is not None:
         print(
             f"  rim: centre ({rim.center[0]:.2f}, {rim.center[1]:.2f}) px, radius "
