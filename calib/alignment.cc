@@ -59,6 +59,11 @@ double CurveDistance(const RowMatrixX2d& curve, const Eigen::Vector2d& centroid,
   return (p - foot).dot(foot - centroid) >= 0.0 ? nearest : -nearest;
 }
 
+// The lens of one evaluation: the estimated block when the distortion is fitted, else fixed.
+RadTan LensOf(const RadTan& fixed, const double* lens) {
+  return lens == nullptr ? fixed : RadTan{lens[0], lens[1], lens[2], lens[3]};
+}
+
 bool CurveOk(const RowMatrixX2d& curve, Eigen::Vector2d* centroid) {
   if (!curve.allFinite()) return false;
   *centroid = curve.colwise().mean().transpose();
@@ -73,8 +78,11 @@ struct RimEllipseCost {
   Eigen::Matrix2d S;
   double sigma;
   bool operator()(const double* p, double* residuals) const {
+    return (*this)(p, nullptr, residuals);
+  }
+  bool operator()(const double* p, const double* lens, double* residuals) const {
     const RowMatrixX2d rim =
-        MisplacedCamera(nominal, FromParams(p), distortion).RimPixels(kRimSamples);
+        MisplacedCamera(nominal, FromParams(p), LensOf(distortion, lens)).RimPixels(kRimSamples);
     for (int k = 0; k < kRimSamples; ++k) {
       if (!rim.row(k).allFinite()) return false;
       double t;
@@ -90,9 +98,11 @@ struct RimPointsCost {
   RadTan distortion;
   const RowMatrixX2d& points;
   double sigma;
+  bool fit_lens;  // params[1] is the lens
   bool operator()(double const* const* params, double* residuals) const {
+    const RadTan lens = LensOf(distortion, fit_lens ? params[1] : nullptr);
     const RowMatrixX2d curve =
-        MisplacedCamera(nominal, FromParams(params[0]), distortion).RimPixels(kRimCurveSamples);
+        MisplacedCamera(nominal, FromParams(params[0]), lens).RimPixels(kRimCurveSamples);
     Eigen::Vector2d centroid;
     if (!CurveOk(curve, &centroid)) return false;
     for (Eigen::Index i = 0; i < points.rows(); ++i) {
@@ -110,12 +120,13 @@ struct DiscPointsCost {
   RadTan distortion;
   const RowMatrixX2d& points;
   double sigma;
+  bool fit_lens;  // params[2] is the lens
   mutable RowMatrixX2d mirror_xy;
   bool operator()(double const* const* params, double* residuals) const {
     if (!(params[1][0] > kMinCameraRadiusMm)) return false;
-    const RowMatrixX2d curve =
-        MisplacedCamera(nominal, FromParams(params[0]), distortion, params[1][0])
-            .DiscPixels(kDiscCurveSamples, &mirror_xy);
+    const RadTan lens = LensOf(distortion, fit_lens ? params[2] : nullptr);
+    const RowMatrixX2d curve = MisplacedCamera(nominal, FromParams(params[0]), lens, params[1][0])
+                                   .DiscPixels(kDiscCurveSamples, &mirror_xy);
     Eigen::Vector2d centroid;
     if (!CurveOk(curve, &centroid)) return false;
     for (Eigen::Index i = 0; i < points.rows(); ++i) {
@@ -135,7 +146,10 @@ struct PointCost {
   double sigma;
   mutable Eigen::Vector2d mirror_xy = Eigen::Vector2d::Constant(std::nan(""));
   bool operator()(const double* p, double* residuals) const {
-    const MisplacedCamera camera(nominal, FromParams(p), distortion);
+    return (*this)(p, nullptr, residuals);
+  }
+  bool operator()(const double* p, const double* lens, double* residuals) const {
+    const MisplacedCamera camera(nominal, FromParams(p), LensOf(distortion, lens));
     Eigen::Vector2d u;
     if (!(finite ? camera.ProjectPoint(point, &u, &mirror_xy)
                  : camera.ProjectDirection(point, &u))) {
@@ -193,13 +207,24 @@ AlignmentResult Align(const Camera& nominal, const AlignmentObservations& obs,
       !(obs.target_sigma_px > 0.0)) {
     throw std::invalid_argument("Align: sigmas must be > 0");
   }
+  if (obs.fit_distortion && obs.target_pixels.rows() < 3) {
+    throw std::invalid_argument("Align: fit_distortion needs at least 3 target points");
+  }
   double p[5] = {start.offset_mm.x(), start.offset_mm.y(), start.offset_mm.z(), start.tilt_rad.x(),
                  start.tilt_rad.y()};
+  const RadTan lens0 = IsZero(obs.distortion) ? nominal.distortion() : obs.distortion;
+  double lens[4] = {lens0[0], lens0[1], lens0[2], lens0[3]};
+  const bool fit = obs.fit_distortion;
   const double default_radius = MisplacedCamera(nominal, start).camera_radius_mm();
   double radius[1] = {obs.camera_radius_mm > 0.0 ? obs.camera_radius_mm : default_radius};
   const bool has_disc = obs.disc_points.rows() >= 6;
 
   ceres::Problem problem;
+  // The blocks in a fixed order (the Jacobian's columns below): p, then the lens, then the
+  // camera radius.
+  problem.AddParameterBlock(p, 5);
+  if (fit) problem.AddParameterBlock(lens, 4);
+  if (has_disc) problem.AddParameterBlock(radius, 1);
   // Residual rows per kind of observation, in the order the blocks are added.
   struct Group {
     int rows;
@@ -208,30 +233,45 @@ AlignmentResult Align(const Camera& nominal, const AlignmentObservations& obs,
   std::vector<Group> groups;  // rim, disc, features, targets
   if (rim_points) {
     auto* cost = new ceres::DynamicNumericDiffCostFunction<RimPointsCost, kDiff>(
-        new RimPointsCost{nominal, obs.distortion, obs.rim_points, obs.rim_sigma_px});
+        new RimPointsCost{nominal, obs.distortion, obs.rim_points, obs.rim_sigma_px, fit});
     cost->AddParameterBlock(5);
+    if (fit) cost->AddParameterBlock(4);
     cost->SetNumResiduals(static_cast<int>(obs.rim_points.rows()));
-    problem.AddResidualBlock(cost, nullptr, p);
+    std::vector<double*> blocks = {p};
+    if (fit) blocks.push_back(lens);
+    problem.AddResidualBlock(cost, nullptr, blocks);
     groups.push_back({static_cast<int>(obs.rim_points.rows()), obs.rim_sigma_px});
   } else if (obs.rim) {
     const Eigen::Matrix2d R = Eigen::Rotation2Dd(obs.rim->angle_rad).toRotationMatrix();
     const Eigen::Matrix2d S =
         R * Eigen::Vector2d(obs.rim->semi_major, obs.rim->semi_minor).asDiagonal() * R.transpose();
-    problem.AddResidualBlock(
-        new ceres::NumericDiffCostFunction<RimEllipseCost, ceres::CENTRAL, kRimSamples, 5>(
-            new RimEllipseCost{nominal, obs.distortion, obs.rim->center, S, obs.rim_sigma_px}),
-        nullptr, p);
+    auto* functor =
+        new RimEllipseCost{nominal, obs.distortion, obs.rim->center, S, obs.rim_sigma_px};
+    if (fit) {
+      problem.AddResidualBlock(
+          new ceres::NumericDiffCostFunction<RimEllipseCost, ceres::CENTRAL, kRimSamples, 5, 4>(
+              functor),
+          nullptr, p, lens);
+    } else {
+      problem.AddResidualBlock(
+          new ceres::NumericDiffCostFunction<RimEllipseCost, ceres::CENTRAL, kRimSamples, 5>(
+              functor),
+          nullptr, p);
+    }
     groups.push_back({kRimSamples, obs.rim_sigma_px});
   } else {
     groups.push_back({0, obs.rim_sigma_px});
   }
   if (has_disc) {
     auto* cost = new ceres::DynamicNumericDiffCostFunction<DiscPointsCost, kDiff>(
-        new DiscPointsCost{nominal, obs.distortion, obs.disc_points, obs.disc_sigma_px, {}});
+        new DiscPointsCost{nominal, obs.distortion, obs.disc_points, obs.disc_sigma_px, fit, {}});
     cost->AddParameterBlock(5);
     cost->AddParameterBlock(1);
+    if (fit) cost->AddParameterBlock(4);
     cost->SetNumResiduals(static_cast<int>(obs.disc_points.rows()));
-    problem.AddResidualBlock(cost, nullptr, p, radius);
+    std::vector<double*> blocks = {p, radius};
+    if (fit) blocks.push_back(lens);
+    problem.AddResidualBlock(cost, nullptr, blocks);
     problem.SetParameterLowerBound(radius, 0, kMinCameraRadiusMm);
     groups.push_back({static_cast<int>(obs.disc_points.rows()), obs.disc_sigma_px});
   } else {
@@ -242,10 +282,17 @@ AlignmentResult Align(const Camera& nominal, const AlignmentObservations& obs,
     for (Eigen::Index i = 0; i < pixels.rows(); ++i) {
       const Eigen::Vector3d point = finite ? Eigen::Vector3d(where.row(i).transpose())
                                            : Eigen::Vector3d(where.row(i).transpose().normalized());
-      problem.AddResidualBlock(
-          new ceres::NumericDiffCostFunction<PointCost, kDiff, 2, 5>(new PointCost{
-              nominal, obs.distortion, point, finite, pixels.row(i).transpose(), sigma}),
-          new ceres::HuberLoss(kHuberSigmas), p);
+      auto* functor =
+          new PointCost{nominal, obs.distortion, point, finite, pixels.row(i).transpose(), sigma};
+      if (fit) {
+        problem.AddResidualBlock(
+            new ceres::NumericDiffCostFunction<PointCost, kDiff, 2, 5, 4>(functor),
+            new ceres::HuberLoss(kHuberSigmas), p, lens);
+      } else {
+        problem.AddResidualBlock(
+            new ceres::NumericDiffCostFunction<PointCost, kDiff, 2, 5>(functor),
+            new ceres::HuberLoss(kHuberSigmas), p);
+      }
     }
     groups.push_back({static_cast<int>(2 * pixels.rows()), sigma});
   };
@@ -272,6 +319,7 @@ AlignmentResult Align(const Camera& nominal, const AlignmentObservations& obs,
   AlignmentResult result;
   result.misplacement = FromParams(p);
   result.camera_radius_mm = radius[0];
+  result.distortion = fit ? RadTan{lens[0], lens[1], lens[2], lens[3]} : obs.distortion;
   result.usable = summary.IsSolutionUsable();
   result.message = summary.BriefReport();
 
@@ -281,8 +329,11 @@ AlignmentResult Align(const Camera& nominal, const AlignmentObservations& obs,
   eval.apply_loss_function = false;
   ceres::CRSMatrix jac;
   std::vector<double> residuals;
+  eval.parameter_blocks = {p};
+  if (fit) eval.parameter_blocks.push_back(lens);
+  if (has_disc) eval.parameter_blocks.push_back(radius);
   problem.Evaluate(eval, nullptr, &residuals, nullptr, &jac);
-  const int cols = jac.num_cols;  // 5, or 6 with the camera radius
+  const int cols = jac.num_cols;  // 5, + 4 with the lens, + 1 with the camera radius
   Eigen::MatrixXd J = Eigen::MatrixXd::Zero(jac.num_rows, cols);
   for (int r = 0; r < jac.num_rows; ++r) {
     for (int k = jac.rows[r]; k < jac.rows[r + 1]; ++k) J(r, jac.cols[k]) = jac.values[k];
@@ -309,15 +360,21 @@ AlignmentResult Align(const Camera& nominal, const AlignmentObservations& obs,
     const double ev = eig.eigenvalues()(i);
     inv(i) = ev > 1e-12 * top ? 1.0 / ev : std::numeric_limits<double>::infinity();
   }
-  // The parameter order in the Jacobian is Ceres' (the blocks as added: p first).
+  // The Jacobian's columns: p (0-4), the lens (5-8) when fitted, the camera radius last.
+  const auto marginal = [&](int r, int c) {
+    double s = 0.0;
+    for (int i = 0; i < cols; ++i) {
+      const double w = eig.eigenvectors()(r, i) * eig.eigenvectors()(c, i);
+      if (w != 0.0) s += w * inv(i);
+    }
+    return s;
+  };
   for (int r = 0; r < 5; ++r) {
-    for (int c = 0; c < 5; ++c) {
-      double s = 0.0;
-      for (int i = 0; i < cols; ++i) {
-        const double w = eig.eigenvectors()(r, i) * eig.eigenvectors()(c, i);
-        if (w != 0.0) s += w * inv(i);
-      }
-      result.covariance(r, c) = s;
+    for (int c = 0; c < 5; ++c) result.covariance(r, c) = marginal(r, c);
+  }
+  if (fit) {
+    for (int r = 0; r < 4; ++r) {
+      for (int c = 0; c < 4; ++c) result.distortion_covariance(r, c) = marginal(5 + r, 5 + c);
     }
   }
   return result;

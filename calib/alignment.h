@@ -42,7 +42,11 @@ struct AlignmentObservations {
   double disc_sigma_px = 0.1;
   double feature_sigma_px = 0.3;
   double target_sigma_px = 0.2;
-  RadTan distortion{};            // the lens's (known)
+  RadTan distortion{};  // the lens's (known), or the start of its estimate
+  // Estimate the lens's distortion (k1, k2, p1, p2) jointly with the misplacement, from
+  // `distortion` (a lens no one has calibrated yet). Needs target points: the rim and the disc
+  // alone leave the radial terms against the axial offset (both change the rim's size).
+  bool fit_distortion = false;
   double camera_radius_mm = 0.0;  // the start of the camera body's radius; 0: 2e tan(12 deg)
   // A Gaussian prior about `start` with these sigmas (offset mm, tilt rad; 0: none): keeps a
   // search that the data leave open (the rim's valley of shift against tilt) short, and the
@@ -58,13 +62,18 @@ struct AlignmentResult {
   // observation's weights are scaled down when its residuals exceed its sigma (never up).
   Eigen::Matrix<double, 5, 5> covariance = Eigen::Matrix<double, 5, 5>::Zero();
   double camera_radius_mm = 0.0;  // estimated when disc points are given, else the start
+  RadTan distortion{};            // the fitted lens (fit_distortion), else the one given
+  // Covariance of (k1, k2, p1, p2) when fitted (marginal over everything else), else zero; the
+  // misplacement's covariance is then marginal over the lens too.
+  Eigen::Matrix4d distortion_covariance = Eigen::Matrix4d::Zero();
   double rim_rms_px = 0.0, disc_rms_px = 0.0, feature_rms_px = 0.0, target_rms_px = 0.0;
   bool usable = false;
   std::string message;  // Ceres' summary line
 };
 
 // Throws std::invalid_argument for a camera MisplacedCamera refuses, inconsistent shapes, bad
-// sigmas, or too few observations (the rim, or at least 3 features or target points).
+// sigmas, or too few observations (the rim, or at least 3 features or target points; with
+// fit_distortion at least 3 target points).
 AlignmentResult Align(const Camera& nominal, const AlignmentObservations& observations,
                       const Misplacement& start = {});
 

@@ -64,13 +64,14 @@ nb::dict AlignBound(const Camera& cam, nb::handle rim_points, nb::handle disc_po
                     nb::handle target_pixels, nb::handle target_points, nb::handle distortion,
                     double camera_radius_mm, nb::handle start_offset_mm, nb::handle start_tilt_rad,
                     double rim_sigma_px, double disc_sigma_px, double target_sigma_px,
-                    nb::handle prior_sigma, int max_iterations) {
+                    nb::handle prior_sigma, int max_iterations, bool fit_distortion) {
   AlignmentObservations obs;
   obs.rim_points = Rows2(rim_points, "rim_points");
   obs.disc_points = Rows2(disc_points, "disc_points");
   obs.target_pixels = Rows2(target_pixels, "target_pixels");
   obs.target_points = Rows3(target_points, "target_points");
   obs.distortion = AsRadTan(distortion);
+  obs.fit_distortion = fit_distortion;
   obs.camera_radius_mm = camera_radius_mm;
   obs.rim_sigma_px = rim_sigma_px;
   obs.disc_sigma_px = disc_sigma_px;
@@ -92,6 +93,9 @@ nb::dict AlignBound(const Camera& cam, nb::handle rim_points, nb::handle disc_po
   out["tilt_rad"] = ToNumpy(r.misplacement.tilt_rad, {2});
   out["covariance"] = MatrixToNumpy(r.covariance);
   out["camera_radius_mm"] = r.camera_radius_mm;
+  out["distortion"] = ToNumpy(
+      Eigen::Vector4d(r.distortion[0], r.distortion[1], r.distortion[2], r.distortion[3]), {4});
+  out["distortion_covariance"] = MatrixToNumpy(r.distortion_covariance);
   out["rim_rms_px"] = r.rim_rms_px;
   out["disc_rms_px"] = r.disc_rms_px;
   out["target_rms_px"] = r.target_rms_px;
@@ -169,7 +173,7 @@ void BindCalibAlign(nb::module_& calib) {
             "disc_points"_a.none(), "target_pixels"_a.none(), "target_points"_a.none(),
             "distortion"_a.none(), "camera_radius_mm"_a, "start_offset_mm"_a.none(),
             "start_tilt_rad"_a.none(), "rim_sigma_px"_a, "disc_sigma_px"_a, "target_sigma_px"_a,
-            "prior_sigma"_a.none(), "max_iterations"_a,
+            "prior_sigma"_a.none(), "max_iterations"_a, "fit_distortion"_a = false,
             "Joint estimate of the camera's misplacement (calib/alignment.h); use "
             "calib.align_to_target.");
   calib.def("_fit_reflection_disc", &FitDiscBound, "image"_a, "center"_a, "radius"_a,

@@ -101,12 +101,16 @@ def _run(args: argparse.Namespace) -> int:
     # The sim renders a frame when asked (a software trigger): free-running it would spend the
     # cores on frames the loop never reads. A real camera free-runs; the loop takes its latest.
     settings = {"camera": camera, "trigger": "software"} if scene is not None else {}
+    if args.save_camera is not None and not args.once:
+        raise ValueError("--save-camera needs --once (the camera of one estimate)")
     with capture.open(args.camera, **settings) as device:
+        shape = []
 
         def estimate(previous):
             if scene is not None:
                 device.trigger()
             frame = device.next_frame(timeout_ms=args.timeout_ms)
+            shape[:] = frame.array.shape[:2]
             pose = None
             if scene is not None and target is not None and args.target is None:
                 meta = device.frame_meta(frame.sequence)
@@ -114,11 +118,18 @@ def _run(args: argparse.Namespace) -> int:
                     raise OSError(f"sim frame {frame.sequence} has no pose any more")
                 pose = (meta["R"], meta["t"])
             return calib.align_to_target(
-                camera, frame.array, target, pose=pose, distortion=distortion, previous=previous
+                camera,
+                frame.array,
+                target,
+                pose=pose,
+                distortion=distortion,
+                previous=previous,
+                fit_distortion=args.fit_distortion,
             )
 
         if args.once:
             report = estimate(None)
+            _save_camera(args, camera, report, image_size=(shape[1], shape[0]))
             if args.json:
                 print(json.dumps(report.to_json()))
             else:
@@ -127,6 +138,28 @@ def _run(args: argparse.Namespace) -> int:
                     print(f"  note: {note}")
             return 0
         return _live(args, estimate)
+
+
+def _save_camera(args: argparse.Namespace, camera, report, image_size) -> None:
+    """--save-camera FILE: the believed camera with the lens this estimate fitted (or the one it
+    believed), as a camera record: what the lab knows of its camera after aligning."""
+    if args.save_camera is None:
+        return
+    from omnipolar.camera_record import save_camera
+    from omnipolar.cameras import make_camera
+
+    lens = report.distortion if report.distortion is not None else camera.distortion
+    if report.distortion is None and args.distortion is not None:
+        lens = args.distortion
+    believed = make_camera(
+        camera.model,
+        camera.mirror_params,
+        camera.K,
+        Rc=camera.Rc,
+        rim_radius_mm=camera.rim_radius,
+        distortion=[float(v) for v in lens],
+    )
+    save_camera(believed, args.save_camera, image_size=image_size)
 
 
 def _live(args: argparse.Namespace, estimate) -> int:
@@ -185,6 +218,19 @@ def register(commands: argparse._SubParsersAction) -> None:
         "--distortion",
         type=_distortion,
         help="the lens's known distortion k1,k2,p1,p2 (OpenCV radial-tangential)",
+    )
+    align.add_argument(
+        "--fit-distortion",
+        action="store_true",
+        help="estimate the lens's distortion with the misplacement, from the target's features "
+        "(a lens not yet calibrated; starts from --distortion or the calibration's lens)",
+    )
+    align.add_argument(
+        "--save-camera",
+        type=Path,
+        metavar="FILE",
+        help="with --once: write the believed camera, with the lens fitted (--fit-distortion) or "
+        "given, as a camera record",
     )
     align.add_argument("--once", action="store_true", help="one estimate, then exit")
     align.add_argument("--json", action="store_true", help="print JSON objects")

@@ -112,6 +112,10 @@ class AlignmentReport:
     time_s: float = 0.0
     # Where each target feature was found (N, 2; NaN where not), for the next frame and views.
     target_pixels: np.ndarray = field(default=None, repr=False)
+    # The lens estimated with the misplacement (fit_distortion=True), k1, k2, p1, p2, and its
+    # 1-sigmas; None when the lens was given (or is the camera's own).
+    distortion: np.ndarray | None = None
+    sigma_distortion: np.ndarray | None = None
 
     def to_json(self) -> dict:
         """The object `omnipolar align --once --json` prints (JSON-ready; inf as None)."""
@@ -119,7 +123,7 @@ class AlignmentReport:
         def numbers(values):
             return [float(v) if np.isfinite(v) else None for v in values]
 
-        return {
+        answer = {
             "offset_mm": numbers(self.offset_mm),
             "tilt_deg": numbers(self.tilt_deg),
             "sigma_offset_mm": numbers(self.sigma_offset_mm),
@@ -128,6 +132,10 @@ class AlignmentReport:
             "advice": list(self.advice),
             "aligned": bool(self.aligned),
         }
+        if self.distortion is not None:  # the lens was estimated too
+            answer["distortion"] = numbers(self.distortion)
+            answer["sigma_distortion"] = numbers(self.sigma_distortion)
+        return answer
 
 
 def alignment_advice(offset_mm, tilt_deg, determined) -> tuple[list, bool]:
@@ -273,6 +281,7 @@ def align_to_target(
     camera_radius_mm: float = 0.0,
     previous: AlignmentReport | None = None,
     max_target_rms_px: float = MAX_TARGET_RMS_PX,
+    fit_distortion: bool = False,
 ) -> AlignmentReport:
     """Estimates the camera's misplacement from one frame (see the module docstring).
 
@@ -283,7 +292,10 @@ def align_to_target(
     base). distortion: the
     lens's (k1, k2, p1, p2) when known. previous: the last frame's report (a live loop): its
     estimate starts this one and its features are followed from their predicted places rather
-    than detected afresh, as long as they are still found there.
+    than detected afresh, as long as they are still found there. fit_distortion: estimate the
+    lens's distortion with the misplacement (a lens not yet calibrated), from `distortion` (or
+    the camera's own, or the previous report's); it needs the target's features, and the report
+    carries the lens (report.distortion, report.sigma_distortion).
 
     Raises ValueError for a bad argument, a camera the model refuses, or a frame with no rim.
     """
@@ -298,6 +310,9 @@ def align_to_target(
     start = (np.zeros(3), np.zeros(2))
     if previous is not None:
         start = (np.asarray(previous.offset_mm, float), np.radians(previous.tilt_deg))
+        if fit_distortion and previous.distortion is not None:
+            d = np.asarray(previous.distortion, float)
+    fit = fit_distortion and target is not None
     curves = _calib._misplaced_curves(
         camera, start[0], start[1], d, camera_radius_mm, _CURVE_SAMPLES
     )
@@ -314,7 +329,7 @@ def align_to_target(
     radius0 = float(curves["camera_radius_mm"])
     if previous is not None and camera_radius_mm <= 0:
         radius0 = previous.camera_radius_mm
-    observe = _Observations(camera, d, radius0, rim.points, disc_points)
+    observe = _Observations(camera, d, radius0, rim.points, disc_points, fit)
 
     pixels = points = all_pixels = None
     boards_found: list = []
@@ -324,6 +339,7 @@ def align_to_target(
         pixels, points, all_pixels = _refine_target(grey, camera, d, _raw_of(previous), target)
         if pixels is not None and len(points) >= _FOLLOW_FRACTION * previous.target_points:
             raw = observe.estimate(start, pixels, points)
+            d = observe.distortion
             boards_found = list(previous.boards_found)
             if raw["target_rms_px"] > max_target_rms_px:
                 raw = None  # lost them: find them afresh
@@ -339,6 +355,7 @@ def align_to_target(
             notes += target_notes
             if pixels is not None:
                 raw = observe.estimate(_start_of(raw), pixels, points)
+                d = observe.distortion
                 # Every feature again from the refined estimate's prediction: the boards
                 # OpenCV missed and the marks join, and each corner is re-read where it is
                 # now expected.
@@ -346,6 +363,7 @@ def align_to_target(
                 if refined[0] is not None:
                     pixels, points, all_pixels = refined
                     raw = observe.estimate(_start_of(raw), pixels, points)
+                    d = observe.distortion
 
     covariance = np.asarray(raw["covariance"])
     diagonal = np.diag(covariance)
@@ -367,6 +385,13 @@ def align_to_target(
         )
         determined[:] = False
     advice, aligned = alignment_advice(offset, tilt_deg, determined)
+    lens = lens_sigma = None
+    if fit and points is not None:
+        lens = np.asarray(raw["distortion"], float)
+        lens_diagonal = np.diag(np.asarray(raw["distortion_covariance"]))
+        lens_sigma = np.where(np.isfinite(lens_diagonal), np.sqrt(np.abs(lens_diagonal)), np.inf)
+    elif fit:
+        notes.append("the lens is estimated from the target's features: none were found")
     return AlignmentReport(
         offset_mm=offset,
         tilt_deg=tilt_deg,
@@ -389,22 +414,30 @@ def align_to_target(
         message=str(raw["message"]),
         time_s=time.perf_counter() - started,
         target_pixels=all_pixels,
+        distortion=lens,
+        sigma_distortion=lens_sigma,
     )
 
 
 class _Observations:
     """The rim and disc of one frame, estimated alone or with target features."""
 
-    def __init__(self, camera, distortion, radius_mm, rim_points, disc_points) -> None:
+    def __init__(
+        self, camera, distortion, radius_mm, rim_points, disc_points, fit_distortion=False
+    ) -> None:
         self.camera, self.distortion, self.radius_mm = camera, distortion, radius_mm
         self.rim_points, self.disc_points = rim_points, disc_points
+        self.fit_distortion = fit_distortion
 
     def estimate(self, start, pixels=None, points=None) -> dict:
         # Without target features the rim's valley (shift against tilt) is open: a wide prior
         # about the start keeps the search short, and the covariance then shows it is all
         # there was in that direction (undetermined). With them, no prior.
+        # The lens is fitted only with the target's features (the rim alone cannot tell its
+        # radial terms from the axial offset); each fit starts from the last one's lens.
         prior = None if pixels is not None else VALLEY_PRIOR_SIGMA
-        return _calib._align_observations(
+        fit = self.fit_distortion and pixels is not None
+        raw = _calib._align_observations(
             self.camera,
             self.rim_points,
             self.disc_points,
@@ -419,7 +452,11 @@ class _Observations:
             TARGET_SIGMA_PX,
             prior,
             MAX_ITERATIONS,
+            fit,
         )
+        if fit:
+            self.distortion = np.asarray(raw["distortion"], float)
+        return raw
 
 
 def _raw_of(report: AlignmentReport) -> dict:
