@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -257,16 +258,6 @@ def run(args) -> int:
         fix_skew=args.export_kalibr is not None,
         mirror_scale_mm=args.mirror_scale_mm,
     )
-    if args.rim_radius_mm is not None:
-        cam = result.camera
-        result.camera = make_camera(
-            cam.model,
-            cam.mirror_params,
-            cam.K,
-            Rc=cam.Rc,
-            rim_radius_mm=args.rim_radius_mm,
-            distortion=cam.distortion,
-        )
     out = Path(args.out)
     html_path = write_report(
         out,
@@ -281,6 +272,19 @@ def run(args) -> int:
     )
     # The camera record: the calibration as session, serve and PUT /api/calibration take it.
     record = result.record(rim)
+    if args.rim_radius_mm is not None:  # the data sheet's rim (the fit knows no rim)
+        cam = result.camera
+        record = replace(
+            record,
+            camera=make_camera(
+                cam.model,
+                cam.mirror_params,
+                cam.K,
+                Rc=cam.Rc,
+                rim_radius_mm=args.rim_radius_mm,
+                distortion=cam.distortion,
+            ),
+        )
     camera_path = out / "camera.json"
     save_camera(record, camera_path)
     if args.export_opencv:  # the exact unified equivalent of a mirror camera, distortion included

@@ -1,0 +1,153 @@
+"""A lab's day on a wrong bench, end to end, as a lab runs it (README "A lab's day",
+docs/design.md §7): real `python -m omnipolar` processes on a sim whose camera sits off its
+mirror's focus (0.8, -0.6, 1.5 mm; 0.5, -0.3 deg) behind a lens no one has calibrated
+(k1..p2 = -0.05, 0.01, 0.001, -0.001).
+
+1. `align --fit-distortion --once --json` rounds: each estimates the misplacement and the lens
+   from one frame; the test applies each correction to the sim (subtracts the estimate from the
+   URI's offset and tilt), until align says aligned. The last round's --save-camera is the
+   camera the lab now knows (the nominal mirror and K, the lens it fitted).
+2. `session` with the aligned camera and with the paper's camera, on the same bench.
+
+Not here: a checkerboard calibration (`sweep` + `calibrate --distortion radtan`) of the aligned
+camera. From the sim room's boards seen by an upright camera on the rail and turntable it is
+ill-conditioned (focal length, mirror b and k1, k2 trade within the few elevations the boards
+cover: f 1548 px for 1300, b 21.1 mm for 23.4) and its session is worse than the paper's
+camera (0.035 deg, 0.51 deg), so the day takes the lens from the alignment (docs/design.md §7).
+
+The software believes only what it measured: the true lens is in the sim's URI and nowhere
+else. The sessions' URIs name the true camera (camera=the paper's record, with the residual
+misplacement and the lens on top), since `session --calibration X` passes X to the sim as the
+camera to render through. Run with `pytest -s` to see the figures."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+import omnipolar as op
+from omnipolar.cameras import paper_camera
+
+TRUE_OFFSET_MM = np.array([0.8, -0.6, 1.5])
+TRUE_TILT_DEG = np.array([0.5, -0.3])
+TRUE_LENS = np.array([-0.05, 0.01, 0.001, -0.001])
+SIM = "sim://?scene=room&noise=1"
+MAX_ROUNDS = 4  # two suffice (measured); more means the corrections do not converge
+# The alignment's promise (omnipolar.calib.alignment): 0.1 mm and 0.05 deg per component.
+OFFSET_TOLERANCE_MM = 0.1
+TILT_TOLERANCE_DEG = 0.05
+# An estimate is within this many of its own sigmas of the truth, or within the tolerance.
+SIGMAS = 4.0
+# The issue's bounds for the day's session against the rig's motion.
+ROTATION_BOUND_DEG = 0.05
+TRANSLATION_BOUND_DEG = 0.2
+# "Measurably worse": both sessions see the same two frames, so the difference of their errors
+# is the camera's alone; it must exceed a session's own 1-sigma (the scatter of a session on new
+# frames: ~0.004 deg rotation, ~0.06 deg translation direction).
+MEASURABLY_SIGMAS = 1.0
+WAIT_S = 300  # a bound for one command on a loaded machine; nothing is timed
+
+
+def omnipolar(*args: str) -> str:
+    run = subprocess.run(
+        [sys.executable, "-m", "omnipolar", *args],
+        capture_output=True,
+        text=True,
+        timeout=WAIT_S,
+    )
+    assert run.returncode == 0, f"omnipolar {' '.join(args)}:\n{run.stderr}"
+    return run.stdout
+
+
+def numbers(values) -> str:
+    return ", ".join(f"{v:+.4f}" for v in values)
+
+
+def bench(offset_mm, tilt_deg, truth=None) -> str:
+    """The sim's URI: the true misplacement and lens (on top of `truth`, a camera record, when
+    the software passes the sim another camera than the paper's)."""
+    uri = (
+        f"{SIM}&offset_mm={','.join(f'{v:.6f}' for v in offset_mm)}"
+        f"&tilt_deg={','.join(f'{v:.6f}' for v in tilt_deg)}"
+        f"&distortion={','.join(str(v) for v in TRUE_LENS)}"
+    )
+    return uri + (f"&camera={truth}" if truth is not None else "")
+
+
+def session(out, camera_uri: str, calibration) -> dict:
+    omnipolar(
+        "session", "--camera", camera_uri, "--calibration", str(calibration), "--out", str(out)
+    )
+    return json.loads((out / "report.json").read_text())
+
+
+def test_a_labs_day_aligns_calibrates_and_measures_the_rigs_motion(tmp_path):
+    truth = tmp_path / "paper.json"  # the true camera, for the sim only
+    op.save_camera(paper_camera(), truth, image_size=(1024, 1024))
+    aligned_camera = tmp_path / "aligned.json"
+
+    # 1. Alignment rounds, each correction applied to the sim.
+    offset, tilt = TRUE_OFFSET_MM.copy(), TRUE_TILT_DEG.copy()
+    print()
+    for round_ in range(1, MAX_ROUNDS + 1):
+        answer = json.loads(
+            omnipolar(
+                "align",
+                "--camera",
+                bench(offset, tilt),
+                "--once",
+                "--json",
+                "--fit-distortion",
+                "--save-camera",
+                str(aligned_camera),
+            )
+        )
+        est_offset, est_tilt = np.array(answer["offset_mm"]), np.array(answer["tilt_deg"])
+        print(
+            f"align round {round_}: offset ({numbers(est_offset)}) mm, true ({numbers(offset)}); "
+            f"tilt ({numbers(est_tilt)}) deg, true ({numbers(tilt)}); lens "
+            f"({numbers(answer['distortion'])}), true ({numbers(TRUE_LENS)}); "
+            f"aligned {answer['aligned']}"
+        )
+        assert answer["determined"] == [True] * 5, answer
+        offset_bound = np.maximum(SIGMAS * np.array(answer["sigma_offset_mm"]), OFFSET_TOLERANCE_MM)
+        tilt_bound = np.maximum(SIGMAS * np.array(answer["sigma_tilt_deg"]), TILT_TOLERANCE_DEG)
+        assert np.all(np.abs(est_offset - offset) <= offset_bound), (est_offset, offset)
+        assert np.all(np.abs(est_tilt - tilt) <= tilt_bound), (est_tilt, tilt)
+        lens_error = np.abs(np.array(answer["distortion"]) - TRUE_LENS)
+        assert np.all(lens_error <= SIGMAS * np.array(answer["sigma_distortion"])), answer
+        if answer["aligned"]:
+            break
+        offset, tilt = offset - est_offset, tilt - est_tilt
+    assert answer["aligned"], f"not aligned after {MAX_ROUNDS} rounds: {answer['advice']}"
+    # The bench itself, not only the estimate, is within the tolerances.
+    assert np.all(np.abs(offset) <= OFFSET_TOLERANCE_MM), offset
+    assert np.all(np.abs(tilt) <= TILT_TOLERANCE_DEG), tilt
+
+    # 2. The same session with each camera the lab could believe.
+    sessions = {}
+    for name, camera in (
+        ("aligned camera", aligned_camera),
+        ("paper's camera", truth),
+    ):
+        report = session(tmp_path / name.replace(" ", "_"), bench(offset, tilt, truth), camera)
+        sessions[name] = report
+        print(
+            f"session with the {name}: rotation error {report['rotation_error_deg']:.4f} deg "
+            f"(sigma {report['sigma_rotation_deg']:.4f}), translation direction error "
+            f"{report['translation_error_deg']:.4f} deg (sigma "
+            f"{report['sigma_translation_deg']:.4f}), {report['inliers']} inliers"
+        )
+    best, paper = sessions["aligned camera"], sessions["paper's camera"]
+    assert best["camera"] == json.loads(aligned_camera.read_text())  # E used that camera
+    assert best["rotation_error_deg"] <= ROTATION_BOUND_DEG, best["rotation_error_deg"]
+    assert best["translation_error_deg"] <= TRANSLATION_BOUND_DEG, best["translation_error_deg"]
+    for key, sigma in (
+        ("rotation_error_deg", "sigma_rotation_deg"),
+        ("translation_error_deg", "sigma_translation_deg"),
+    ):
+        margin = MEASURABLY_SIGMAS * max(best[sigma], paper[sigma])
+        assert paper[key] - best[key] > margin, (key, paper[key], best[key], margin)
