@@ -29,6 +29,7 @@ import sys
 import numpy as np
 
 import omnipolar as op
+from omnipolar.app.lab import DEFAULT_RIG_MODEL
 from omnipolar.cameras import paper_camera
 
 TRUE_OFFSET_MM = np.array([0.8, -0.6, 1.5])
@@ -77,9 +78,17 @@ def bench(offset_mm, tilt_deg, truth=None) -> str:
     return uri + (f"&camera={truth}" if truth is not None else "")
 
 
-def session(out, camera_uri: str, calibration) -> dict:
+def session(out, camera_uri: str, calibration, rig_model) -> dict:
     omnipolar(
-        "session", "--camera", camera_uri, "--calibration", str(calibration), "--out", str(out)
+        "session",
+        "--camera",
+        camera_uri,
+        "--calibration",
+        str(calibration),
+        "--rig-model",
+        str(rig_model),
+        "--out",
+        str(out),
     )
     return json.loads((out / "report.json").read_text())
 
@@ -88,6 +97,8 @@ def test_a_labs_day_aligns_calibrates_and_measures_the_rigs_motion(tmp_path):
     truth = tmp_path / "paper.json"  # the true camera, for the sim only
     op.save_camera(paper_camera(), truth, image_size=(1024, 1024))
     aligned_camera = tmp_path / "aligned.json"
+    rig_model = tmp_path / "rig.toml"  # the bench's model: the default bench, the sim's too
+    rig_model.write_text(DEFAULT_RIG_MODEL)
 
     # 1. Alignment rounds, each correction applied to the sim.
     offset, tilt = TRUE_OFFSET_MM.copy(), TRUE_TILT_DEG.copy()
@@ -133,7 +144,8 @@ def test_a_labs_day_aligns_calibrates_and_measures_the_rigs_motion(tmp_path):
         ("aligned camera", aligned_camera),
         ("paper's camera", truth),
     ):
-        report = session(tmp_path / name.replace(" ", "_"), bench(offset, tilt, truth), camera)
+        out = tmp_path / name.replace(" ", "_")
+        report = session(out, bench(offset, tilt, truth), camera, rig_model)
         sessions[name] = report
         print(
             f"session with the {name}: rotation error {report['rotation_error_deg']:.4f} deg "
