@@ -143,6 +143,46 @@ def test_a_distorted_lens_the_software_does_not_know_is_said_and_nothing_is_advi
     assert report.target_rms_px > calib.MAX_TARGET_RMS_PX
 
 
+# The lens estimate against the truth: within this many of its own sigmas (k2 trades against
+# k1 and the axial offset, so its sigma is wide and honest; p1, p2 are tight).
+LENS_SIGMAS = 4.0
+
+
+@pytest.mark.parametrize(
+    "lens", [(-0.05, 0.01, 0.001, -0.001), (0.04, -0.02, -0.0015, 0.0008)], ids=["barrel", "pin"]
+)
+def test_a_lens_no_one_has_calibrated_is_fitted_with_the_misplacement(lens):
+    image, meta = sim_frame(
+        sim_uri((0.8, -0.6, 1.5), (0.5, -0.3), "&distortion=" + ",".join(map(str, lens)))
+    )
+    target = calib.sim_target("room")
+    report = calib.align_to_target(paper_camera(), image, target, fit_distortion=True)
+    assert_within_tolerance(report, meta, f"fitted lens {lens}")
+    assert all(report.determined), report
+    assert report.target_rms_px < calib.MAX_TARGET_RMS_PX, report
+    error = np.abs(report.distortion - np.asarray(lens))
+    assert np.all(error <= LENS_SIGMAS * report.sigma_distortion), (
+        report.distortion,
+        report.sigma_distortion,
+    )
+    assert report.to_json()["distortion"] == list(report.distortion)
+    # A live loop carries the fitted lens from frame to frame.
+    again = calib.align_to_target(
+        paper_camera(), image, target, fit_distortion=True, previous=report
+    )
+    assert_within_tolerance(again, meta, "followed")
+    assert np.all(
+        np.abs(again.distortion - np.asarray(lens)) <= LENS_SIGMAS * again.sigma_distortion
+    )
+
+
+def test_without_a_target_the_lens_is_not_fitted_and_that_is_said():
+    image, _ = sim_frame(sim_uri((0.3, 0.2, 0.5), (0.1, 0.1), "&distortion=-0.03,0,0,0"))
+    report = calib.align_to_target(paper_camera(), image, None, fit_distortion=True)
+    assert report.distortion is None and "distortion" not in report.to_json()
+    assert any("lens is estimated from the target" in note for note in report.notes), report.notes
+
+
 def test_without_a_target_the_rim_and_reflection_still_advise_only_what_they_determine():
     image, meta = sim_frame(sim_uri((1.2, -0.9, 2.0), (0.6, -0.4)))
     report = calib.align_to_target(paper_camera(), image, None)

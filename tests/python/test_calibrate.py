@@ -294,3 +294,41 @@ def test_own_corners_squared_loss_gives_opencvs_rms():
     )
     assert len(np.ravel(kept)) == len(found) and not ours.rejected
     assert ours.rms_px <= rms * 1.001, (ours.rms_px, rms)
+
+
+def _checkerboard(image, origin, squares, square_px) -> None:
+    """Paints a board of squares = (cols, rows) squares (black first) with a white margin."""
+    x0, y0 = origin
+    cols, rows = squares
+    image[
+        y0 - square_px : y0 + (rows + 1) * square_px, x0 - square_px : x0 + (cols + 1) * square_px
+    ] = 255
+    for r in range(rows):
+        for c in range(cols):
+            if (r + c) % 2 == 0:
+                y, x = y0 + r * square_px, x0 + c * square_px
+                image[y : y + square_px, x : x + square_px] = 0
+
+
+def test_several_boards_in_one_view_are_each_found_once_in_their_own_place():
+    """calibrate --board 9x6 --board 6x4: a 6x4 pattern also fits inside the 9x6 board, so the
+    largest is found first and painted out; the 6x4 is then the board that is one."""
+    from omnipolar._core import calib as _calib
+    from omnipolar.app.calibrate_cli import board_specs, detect_boards
+
+    image = np.full((480, 900), 128, np.uint8)
+    _checkerboard(image, (60, 80), (10, 7), 30)  # 9x6 inner corners
+    _checkerboard(image, (560, 120), (7, 5), 30)  # 6x4 inner corners
+    specs = board_specs([(6, 4), (9, 6)], [120.0, 100.0])
+    assert specs == [((9, 6), 100.0), ((6, 4), 120.0)]  # largest first, squares kept with them
+    reports = detect_boards(image, specs, None, _calib._detect_board)
+    big, small = (np.asarray(r["corners"]) for r in reports)
+    assert big.shape == (54, 2) and small.shape == (24, 2)
+    assert np.all(big[:, 0] < 400) and np.all(small[:, 0] > 560), (big.mean(0), small.mean(0))
+    # Why: alone, the 6x4 search finds a 6x4 inside the 9x6 board.
+    alone = _calib._detect_board(image, (6, 4), None)["corners"]
+    assert alone is not None and np.all(np.asarray(alone)[:, 0] < 400)
+    with pytest.raises(ValueError, match="once or once per --board"):
+        board_specs([(9, 6), (6, 4), (8, 6)], [100.0, 120.0])
+    with pytest.raises(ValueError, match="each --board size once"):
+        board_specs([(9, 6), (9, 6)], [100.0])

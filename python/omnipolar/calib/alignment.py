@@ -312,7 +312,7 @@ def align_to_target(
         start = (np.asarray(previous.offset_mm, float), np.radians(previous.tilt_deg))
         if fit_distortion and previous.distortion is not None:
             d = np.asarray(previous.distortion, float)
-    fit = fit_distortion and target is not None
+    fit = bool(fit_distortion)
     curves = _calib._misplaced_curves(
         camera, start[0], start[1], d, camera_radius_mm, _CURVE_SAMPLES
     )
@@ -391,7 +391,10 @@ def align_to_target(
         lens_diagonal = np.diag(np.asarray(raw["distortion_covariance"]))
         lens_sigma = np.where(np.isfinite(lens_diagonal), np.sqrt(np.abs(lens_diagonal)), np.inf)
     elif fit:
-        notes.append("the lens is estimated from the target's features: none were found")
+        notes.append(
+            "the lens is estimated from the target's features: "
+            + ("there is no target" if target is None else "none were found")
+        )
     return AlignmentReport(
         offset_mm=offset,
         tilt_deg=tilt_deg,
