@@ -205,6 +205,68 @@ TEST(Alignment, RimDiscAndTargetPointsRecoverAMisplacementFromASimFrame) {
   EXPECT_LT(result.disc_rms_px, 0.4);
 }
 
+// An uncalibrated lens is estimated with the misplacement: exact observations of a misplaced,
+// distorted camera (its rim, its reflection's edge and target points 1.5-4 m out, with 0.15 px
+// of noise on the targets), fitted from no lens at all.
+TEST(Alignment, AnUnknownLensIsFittedWithTheMisplacement) {
+  const std::uint64_t seed = testing::SeedFromTestName();
+  SCOPED_TRACE("seed " + std::to_string(seed));
+  std::mt19937_64 rng(seed);
+  const HyperbolicCamera nominal = PaperCamera();
+  const RadTan lens{-0.05, 0.01, 0.001, -0.001};
+  const MisplacedCamera truth(nominal, Truth(), lens);
+  AlignmentObservations obs;
+  obs.rim_points = truth.RimPixels(360);
+  obs.disc_points = truth.DiscPixels(180);
+  std::normal_distribution<double> noise(0.0, 0.15);
+  std::vector<Eigen::Vector2d> px;
+  std::vector<Eigen::Vector3d> points;
+  for (double e = -50; e <= 10; e += 10) {
+    for (double a = 0; a < 360; a += 20) {
+      const double range = 1500.0 + 100.0 * std::fmod(a, 25.0);
+      const Eigen::Vector3d X =
+          range * Eigen::Vector3d(std::cos(e * kDeg) * std::cos(a * kDeg),
+                                  std::cos(e * kDeg) * std::sin(a * kDeg), std::sin(e * kDeg));
+      Eigen::Vector2d u;
+      if (!truth.ProjectPoint(X, &u)) continue;
+      px.emplace_back(u + Eigen::Vector2d(noise(rng), noise(rng)));
+      points.push_back(X);
+    }
+  }
+  ASSERT_GT(px.size(), 60u);
+  obs.target_pixels.resize(px.size(), 2);
+  obs.target_points.resize(px.size(), 3);
+  for (size_t i = 0; i < px.size(); ++i) {
+    obs.target_pixels.row(i) = px[i].transpose();
+    obs.target_points.row(i) = points[i].transpose();
+  }
+  obs.rim_sigma_px = obs.disc_sigma_px = 0.3;
+  obs.target_sigma_px = 0.15;
+  obs.fit_distortion = true;
+  const AlignmentResult result = Align(nominal, obs);
+  ASSERT_TRUE(result.usable) << result.message;
+  // The assembler's tolerances (0.1 mm, 0.05 deg) with room to spare: a quarter of them.
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(result.misplacement.offset_mm(i), Truth().offset_mm(i), 0.025) << i;
+  }
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_NEAR(result.misplacement.tilt_rad(i) / kDeg, Truth().tilt_rad(i) / kDeg, 0.0125) << i;
+  }
+  // The lens within 4 of its own sigmas, and those sigmas finite and small enough to mean it.
+  for (int i = 0; i < 4; ++i) {
+    const double sigma = std::sqrt(result.distortion_covariance(i, i));
+    ASSERT_TRUE(std::isfinite(sigma)) << i;
+    EXPECT_NEAR(result.distortion[i], lens[i], 4.0 * sigma) << i;
+    EXPECT_LT(sigma, i < 2 ? 0.05 : 5e-4) << i;
+  }
+  EXPECT_LT(result.target_rms_px, 0.2);
+  // Without target points the lens cannot be told from the axial offset: refused.
+  AlignmentObservations rim_only;
+  rim_only.rim_points = obs.rim_points;
+  rim_only.fit_distortion = true;
+  EXPECT_THROW(Align(nominal, rim_only), std::invalid_argument);
+}
+
 TEST(Alignment, APriorKeepsAnOpenValleyShortAndTheCovarianceSaysSo) {
   const HyperbolicCamera nominal = PaperCamera();
   const MisplacedCamera truth(nominal, Truth());

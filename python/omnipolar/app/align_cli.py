@@ -4,6 +4,7 @@
     omnipolar align --once --json                    # one estimate as JSON
     omnipolar align --camera aravis://10.0.0.7 --target lab_target.toml
     omnipolar align --calibration out/calib/camera.json   # believe a calibrated lens
+    omnipolar align --fit-distortion --once --json --save-camera camera.json   # an unknown lens
 
 The live loop prints one line per frame: the estimated offset (mm) and tilt (deg) with their
 sigmas, and the advice, which names a move only for what the frame determines. ``--once --json``
@@ -12,6 +13,11 @@ determined [5 bools], advice [strings], aligned (bool), in the sim's convention
 (omnipolar.calib.alignment). A sim:// camera's target defaults to its room's boards, placed by
 the frame's pose; another camera's target is a file (omnipolar.calib.target) in the mirror
 frame, and without one only the rim and the camera's reflection are used.
+
+--fit-distortion estimates the lens's distortion with the misplacement from the target's corners
+(a lens no one has calibrated; the JSON then also has distortion [4] and sigma_distortion [4]),
+and --save-camera FILE writes the camera believed with that lens as a camera record, for
+`omnipolar session --calibration FILE` (README "A lab's day", docs/design.md §7).
 """
 
 from __future__ import annotations
