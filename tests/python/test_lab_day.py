@@ -29,6 +29,7 @@ import sys
 import numpy as np
 
 import omnipolar as op
+from omnipolar import capture
 from omnipolar.app.lab import DEFAULT_RIG_MODEL
 from omnipolar.cameras import paper_camera
 
@@ -135,11 +136,22 @@ def test_a_labs_day_aligns_calibrates_and_measures_the_rigs_motion(tmp_path):
         assert np.all(lens_error <= SIGMAS * np.array(answer["sigma_distortion"])), answer
         if answer["aligned"]:
             break
-        offset, tilt = offset - est_offset, tilt - est_tilt
+        # The correction, to the URI's 6 decimals: the bench is then exactly what is tracked.
+        offset, tilt = np.round(offset - est_offset, 6), np.round(tilt - est_tilt, 6)
     assert answer["aligned"], f"not aligned after {MAX_ROUNDS} rounds: {answer['advice']}"
     # The bench itself, not only the estimate, is within the tolerances.
     assert np.all(np.abs(offset) <= OFFSET_TOLERANCE_MM), offset
     assert np.all(np.abs(tilt) <= TILT_TOLERANCE_DEG), tilt
+
+    # The premise of the sessions: with the aligned camera believed (and passed to the sim),
+    # the sim still renders the true bench.
+    believed = op.load_camera(aligned_camera)
+    with capture.open(bench(offset, tilt, truth), camera=believed, trigger="software") as device:
+        device.trigger()
+        meta = device.frame_meta(device.next_frame(timeout_ms=WAIT_S * 1000).sequence)
+    assert meta["camera_file"] == str(truth) and np.allclose(meta["distortion"], TRUE_LENS)
+    assert np.allclose(meta["offset_mm"], offset, rtol=0, atol=1e-9), meta["offset_mm"]
+    assert np.allclose(meta["tilt_deg"], tilt, rtol=0, atol=1e-9), meta["tilt_deg"]
 
     # 2. The same session with each camera the lab could believe.
     sessions = {}
