@@ -311,3 +311,115 @@ def test_report_refuses_corners_that_do_not_match_the_result(tmp_path):
     with pytest.raises(ValueError, match="view 2: recomputed RMS"):
         write_report(tmp_path / "bad", result, [board] * 4, shifted)
     shutil.rmtree(tmp_path / "ok")
+
+
+def _render_boards(path: Path, R: np.ndarray, t: np.ndarray) -> None:
+    """A 640 x 480 pinhole view (f = 500 px) of two boards fixed in one world frame: a 9x6 of
+    100 mm squares and, beside it, a 6x4 of 120 mm squares; X_cam = R X_world + t."""
+    import cv2
+
+    K = np.array([[500.0, 0.0, 319.5], [0.0, 500.0, 239.5], [0.0, 0.0, 1.0]])
+    scale = 4  # drawn at 4x and averaged down: edges with partial pixels
+    image = np.full((480 * scale, 640 * scale), 128, np.uint8)
+    for (cols, rows), square, origin in (
+        ((10, 7), 100.0, (0.0, 0.0)),
+        ((7, 5), 120.0, (1300.0, 100.0)),
+    ):
+        ox, oy = origin
+        margin = np.array(
+            [
+                [ox - square, oy - square],
+                [ox + (cols + 1) * square, oy - square],
+                [ox + (cols + 1) * square, oy + (rows + 1) * square],
+                [ox - square, oy + (rows + 1) * square],
+            ]
+        )
+        quads = [(margin, 255)]
+        for r in range(rows):
+            for c in range(cols):
+                if (r + c) % 2 == 0:
+                    x, y = ox + c * square, oy + r * square
+                    quads.append(
+                        (
+                            np.array(
+                                [[x, y], [x + square, y], [x + square, y + square], [x, y + square]]
+                            ),
+                            0,
+                        )
+                    )
+        for quad, value in quads:
+            X = np.column_stack([quad, np.zeros(4)]) @ R.T + t
+            u = (X @ K.T)[:, :2] / (X @ K.T)[:, 2:]
+            cv2.fillConvexPoly(
+                image, np.round(u * scale * 16).astype(np.int32), value, cv2.LINE_AA, 4
+            )
+    small = image.reshape(480, scale, 640, scale).mean(axis=(1, 3)).round().astype(np.uint8)
+    Image.fromarray(small).save(path)
+
+
+def test_several_boards_of_one_scene_are_views_with_their_own_squares(tmp_path):
+    """calibrate --board 6x4 --square-mm 120 --board 9x6 --square-mm 100 on views of two boards
+    fixed to each other: every image gives two views, and the two boards' poses keep one rigid
+    relation in every image, which holds only if each board got its own square size."""
+    import cv2
+
+    views = tmp_path / "views"
+    views.mkdir()
+    for k, (rx, ry, tx, ty) in enumerate(
+        [
+            (0, 0, 0, 0),
+            (15, 0, 0, 0),
+            (-15, 5, 0, 0),
+            (0, 20, -200, 0),
+            (10, -20, 300, 0),
+            (-10, 15, 0, 150),
+            (20, 10, 100, -100),
+            (-20, -10, -100, 100),
+        ]
+    ):
+        R = (
+            cv2.Rodrigues(np.radians([rx, 0.0, 0.0]))[0]
+            @ cv2.Rodrigues(np.radians([0.0, ry, 0.0]))[0]
+        )
+        t = R @ np.array([-1100.0, -400.0, 0.0]) + np.array([tx, ty, 3200.0])
+        _render_boards(views / f"view_{k}.png", R, t)
+    out = tmp_path / "calibration"
+    code = omnipolar_main(
+        [
+            "calibrate",
+            str(views),
+            "--board",
+            "6x4",
+            "--square-mm",
+            "120",
+            "--board",
+            "9x6",
+            "--square-mm",
+            "100",
+            "--model",
+            "unified",
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
+    assert code == 0
+    fit = json.loads((out / "report.json").read_text())["calibration"]
+    poses = fit["poses"]
+    assert len(poses) == 16 and all(p is not None for p in poses), fit["rejected"]
+    assert fit["rms_px"] < 0.3, fit["rms_px"]
+
+    # Views alternate 9x6, 6x4 (largest first). The distance between the two boards' centres
+    # (which corner OpenCV labels first does not move a centre) is the world's 1221.0 mm in
+    # every image; a 6x4 taken with 100 mm squares would put its centre ~500 mm nearer.
+    def centre(pose, cols, rows, square):
+        return (
+            np.array(pose["R"]) @ [(cols - 1) * square / 2, (rows - 1) * square / 2, 0]
+            + pose["t_mm"]
+        )
+
+    distances = [
+        np.linalg.norm(centre(big, 9, 6, 100.0) - centre(small, 6, 4, 120.0))
+        for big, small in zip(poses[0::2], poses[1::2])
+    ]
+    assert np.allclose(distances, np.hypot(1220.0, 50.0), atol=15.0), distances
