@@ -183,6 +183,23 @@ def test_without_a_target_the_lens_is_not_fitted_and_that_is_said():
     assert any("lens is estimated from the target" in note for note in report.notes), report.notes
 
 
+def test_a_believed_camera_that_does_not_fit_the_frame_advises_nothing(tmp_path):
+    """A checkerboard calibration's central fit of a misplaced camera (f 1995 px for 1300, b
+    18.4 mm for 23.4, as `calibrate` fitted it on the sim room) is not the mirror's camera: no
+    board is found where it expects them, and the rim and disc alone put the lens 37 mm off.
+    A number that far outside any assembly error must not become a move."""
+    import omnipolar as op
+
+    K = np.array([[1995.3, 1.9, 645.6], [0.0, 1978.4, 470.4], [0.0, 0.0, 1.0]])
+    believed = op.HyperbolicCamera(
+        28.1, 18.424, K, rim_radius=30.0, distortion=(0.0332, 0.2631, -0.0257, 0.0481)
+    )
+    image, _ = sim_frame(sim_uri((0.3, 0.0, 0.0), (0.0, 0.0)))
+    report = calib.align_to_target(believed, image, calib.sim_target("room"))
+    assert not any(report.determined) and moves(report.advice) == [], report.advice
+    assert any("does not fit this frame" in note for note in report.notes), report.notes
+
+
 def test_without_a_target_the_rim_and_reflection_still_advise_only_what_they_determine():
     image, meta = sim_frame(sim_uri((1.2, -0.9, 2.0), (0.6, -0.4)))
     report = calib.align_to_target(paper_camera(), image, None)

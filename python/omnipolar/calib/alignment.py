@@ -384,6 +384,20 @@ def align_to_target(
             "file before aligning"
         )
         determined[:] = False
+    beyond = np.abs(np.concatenate([offset, np.radians(tilt_deg)])) > VALLEY_PRIOR_SIGMA
+    if beyond.any():
+        # Far outside what an assembly gets wrong: the believed camera (K, mirror, lens) does
+        # not describe this frame, and a precise-looking move would send the assembler off.
+        notes.append(
+            "the estimate (offset "
+            + ", ".join(f"{v:+.2f}" for v in offset)
+            + " mm, tilt "
+            + ", ".join(f"{v:+.2f}" for v in tilt_deg)
+            + " deg) is beyond twice the misplacement the alignment is made for (2 mm lateral, "
+            "3 mm axial, 1 deg): the believed camera does not fit this frame; check the "
+            "calibration (its K and mirror) before aligning"
+        )
+        determined[:] = False
     advice, aligned = alignment_advice(offset, tilt_deg, determined)
     lens = lens_sigma = None
     if fit and points is not None:
