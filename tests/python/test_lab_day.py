@@ -48,8 +48,8 @@ ROTATION_BOUND_DEG = 0.05
 TRANSLATION_BOUND_DEG = 0.2
 # "Measurably worse": each session captures its own frames (the sim's sensor noise differs from
 # run to run), so the paper's camera must be worse by more than a session's own 1-sigma. That
-# holds for the rotation (measured over 7 runs: 0.013-0.016 deg against 0.0016-0.0033, sigma
-# 0.004). The translation direction is worse too (0.12-0.18 deg against 0.01-0.05) but only by
+# holds for the rotation (measured over 10 runs: 0.013-0.016 deg against 0.0016-0.0039, sigma
+# 0.004). The translation direction is worse too (0.11-0.18 deg against 0.01-0.05) but only by
 # ~1.7 of its sigma (0.06): one session cannot always tell them apart, so only the sign of that
 # difference is asserted.
 MEASURABLY_SIGMAS = 1.0
