@@ -3,6 +3,8 @@
     omnipolar align                           # the lab's sim, its room's boards; Ctrl-C stops
     omnipolar align --once --json                    # one estimate as JSON
     omnipolar align --camera aravis://10.0.0.7 --target lab_target.toml
+    omnipolar align --calibration out/calib/camera.json   # believe a calibrated lens
+    omnipolar align --fit-distortion --once --json --save-camera camera.json   # an unknown lens
 
 The live loop prints one line per frame: the estimated offset (mm) and tilt (deg) with their
 sigmas, and the advice, which names a move only for what the frame determines. ``--once --json``
@@ -11,6 +13,11 @@ determined [5 bools], advice [strings], aligned (bool), in the sim's convention
 (omnipolar.calib.alignment). A sim:// camera's target defaults to its room's boards, placed by
 the frame's pose; another camera's target is a file (omnipolar.calib.target) in the mirror
 frame, and without one only the rim and the camera's reflection are used.
+
+--fit-distortion estimates the lens's distortion with the misplacement from the target's corners
+(a lens no one has calibrated; the JSON then also has distortion [4] and sigma_distortion [4]),
+and --save-camera FILE writes the camera believed with that lens as a camera record, for
+`omnipolar session --calibration FILE` (README "A lab's day", docs/design.md §7).
 """
 
 from __future__ import annotations
@@ -19,6 +26,7 @@ import argparse
 import json
 import sys
 import time
+from pathlib import Path
 from urllib.parse import parse_qs, urlsplit
 
 DEFAULT_CAMERA = "sim://?scene=room&noise=1"
@@ -34,17 +42,30 @@ def _sim_scene(uri: str) -> str | None:
 
 
 def _believed_camera(args: argparse.Namespace):
-    """The camera model the software believes in, and its lens distortion."""
+    """The camera model the software believes in, and the lens distortion to give align_to_target
+    (None: the camera's own). --calibration's record is believed as it is, distortion included;
+    a second distortion on top of a calibrated one would be a guess about which is right."""
     from omnipolar.cameras import paper_camera
 
-    if args.calibration is not None:
-        # The camera record (omnipolar.load_camera) is not in this build yet; until it is,
-        # the paper's camera is the only one align can believe in.
+    if args.calibration is None:
+        return paper_camera(), args.distortion
+    from omnipolar.app.calibration_option import read_calibration
+
+    camera = read_calibration(args.calibration).camera
+    if camera.model not in ("hyperbolic", "elliptic") or camera.rim_radius is None:
         raise ValueError(
-            f"--calibration {args.calibration}: camera records are not available in this build "
-            "(omnipolar.load_camera); align uses the paper's camera"
+            f"--calibration {args.calibration}: alignment needs a hyperbolic or elliptic camera "
+            f"with its rim (rim_radius_mm), got a {camera.model} camera"
+            + (" without a rim" if camera.model in ("hyperbolic", "elliptic") else "")
+            + " (omnipolar calibrate --model hyperbolic --mirror-scale-mm A --rim-radius-mm R)"
         )
-    return paper_camera(), args.distortion
+    if args.distortion is not None and any(v != 0.0 for v in camera.distortion):
+        raise ValueError(
+            f"--calibration {args.calibration} already has a lens distortion "
+            f"{[float(v) for v in camera.distortion]}, and --distortion "
+            f"{list(args.distortion)} was given too: give one of them"
+        )
+    return camera, args.distortion
 
 
 def _distortion(text: str):
@@ -86,12 +107,16 @@ def _run(args: argparse.Namespace) -> int:
     # The sim renders a frame when asked (a software trigger): free-running it would spend the
     # cores on frames the loop never reads. A real camera free-runs; the loop takes its latest.
     settings = {"camera": camera, "trigger": "software"} if scene is not None else {}
+    if args.save_camera is not None and not args.once:
+        raise ValueError("--save-camera needs --once (the camera of one estimate)")
     with capture.open(args.camera, **settings) as device:
+        shape = []
 
         def estimate(previous):
             if scene is not None:
                 device.trigger()
             frame = device.next_frame(timeout_ms=args.timeout_ms)
+            shape[:] = frame.array.shape[:2]
             pose = None
             if scene is not None and target is not None and args.target is None:
                 meta = device.frame_meta(frame.sequence)
@@ -99,11 +124,18 @@ def _run(args: argparse.Namespace) -> int:
                     raise OSError(f"sim frame {frame.sequence} has no pose any more")
                 pose = (meta["R"], meta["t"])
             return calib.align_to_target(
-                camera, frame.array, target, pose=pose, distortion=distortion, previous=previous
+                camera,
+                frame.array,
+                target,
+                pose=pose,
+                distortion=distortion,
+                previous=previous,
+                fit_distortion=args.fit_distortion,
             )
 
         if args.once:
             report = estimate(None)
+            _save_camera(args, camera, report, image_size=(shape[1], shape[0]))
             if args.json:
                 print(json.dumps(report.to_json()))
             else:
@@ -112,6 +144,28 @@ def _run(args: argparse.Namespace) -> int:
                     print(f"  note: {note}")
             return 0
         return _live(args, estimate)
+
+
+def _save_camera(args: argparse.Namespace, camera, report, image_size) -> None:
+    """--save-camera FILE: the believed camera with the lens this estimate fitted (or the one it
+    believed), as a camera record: what the lab knows of its camera after aligning."""
+    if args.save_camera is None:
+        return
+    from omnipolar.camera_record import save_camera
+    from omnipolar.cameras import make_camera
+
+    lens = report.distortion if report.distortion is not None else camera.distortion
+    if report.distortion is None and args.distortion is not None:
+        lens = args.distortion
+    believed = make_camera(
+        camera.model,
+        camera.mirror_params,
+        camera.K,
+        Rc=camera.Rc,
+        rim_radius_mm=camera.rim_radius,
+        distortion=[float(v) for v in lens],
+    )
+    save_camera(believed, args.save_camera, image_size=image_size)
 
 
 def _live(args: argparse.Namespace, estimate) -> int:
@@ -160,12 +214,29 @@ def register(commands: argparse._SubParsersAction) -> None:
     )
     align.add_argument(
         "--calibration",
-        help="the camera record (JSON) the software believes in (default: the paper's camera)",
+        type=Path,
+        metavar="FILE",
+        help="the camera record (the camera.json of omnipolar calibrate, or an OpenCV omnidir / "
+        "Kalibr YAML) the software believes in, its lens distortion included (default: the "
+        "paper's camera)",
     )
     align.add_argument(
         "--distortion",
         type=_distortion,
         help="the lens's known distortion k1,k2,p1,p2 (OpenCV radial-tangential)",
+    )
+    align.add_argument(
+        "--fit-distortion",
+        action="store_true",
+        help="estimate the lens's distortion with the misplacement, from the target's features "
+        "(a lens not yet calibrated; starts from --distortion or the calibration's lens)",
+    )
+    align.add_argument(
+        "--save-camera",
+        type=Path,
+        metavar="FILE",
+        help="with --once: write the believed camera, with the lens fitted (--fit-distortion) or "
+        "given, as a camera record",
     )
     align.add_argument("--once", action="store_true", help="one estimate, then exit")
     align.add_argument("--json", action="store_true", help="print JSON objects")
