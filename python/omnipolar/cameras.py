@@ -51,3 +51,16 @@ def make_camera(
             raise ValueError(f"a unified camera has no rim, got rim_radius_mm = {rim_radius_mm}")
         return _core.UnifiedCamera(params[0], K, distortion=distortion)
     return _CLASSES[model](*params, K=K, Rc=Rc, rim_radius=rim_radius_mm, distortion=distortion)
+
+
+def with_lens_and_rim(camera, *, distortion=None, rim_radius_mm=None) -> _core.Camera:
+    """The same camera with another lens distortion (k1, k2, p1, p2) and/or mirror rim (mm);
+    what is not given (None) is kept."""
+    return make_camera(
+        camera.model,
+        camera.mirror_params,
+        camera.K,
+        Rc=camera.Rc,
+        rim_radius_mm=camera.rim_radius if rim_radius_mm is None else rim_radius_mm,
+        distortion=camera.distortion if distortion is None else [float(v) for v in distortion],
+    )

@@ -423,3 +423,15 @@ def test_several_boards_of_one_scene_are_views_with_their_own_squares(tmp_path):
         for big, small in zip(poses[0::2], poses[1::2])
     ]
     assert np.allclose(distances, np.hypot(1220.0, 50.0), atol=15.0), distances
+
+    # The same views as a hyperbolic mirror of the data sheet's scale and rim: the record is in
+    # the mirror's millimetres (a fit alone cannot tell the scale, docs/design.md §7).
+    mirror = tmp_path / "mirror"
+    code = omnipolar_main(
+        ["calibrate", str(views), "--board", "9x6", "--square-mm", "100", "--model", "hyperbolic"]
+        + ["--mirror-scale-mm", "28.1", "--rim-radius-mm", "30", "--out", str(mirror), "--quiet"]
+    )
+    assert code == 0
+    record = json.loads((mirror / "camera.json").read_text())
+    assert record["model"] == "hyperbolic" and record["parameters"]["a_mm"] == 28.1, record
+    assert record["rim_radius_mm"] == 30.0, record

@@ -152,19 +152,12 @@ def _save_camera(args: argparse.Namespace, camera, report, image_size) -> None:
     if args.save_camera is None:
         return
     from omnipolar.camera_record import save_camera
-    from omnipolar.cameras import make_camera
+    from omnipolar.cameras import with_lens_and_rim
 
     lens = report.distortion if report.distortion is not None else camera.distortion
     if report.distortion is None and args.distortion is not None:
         lens = args.distortion
-    believed = make_camera(
-        camera.model,
-        camera.mirror_params,
-        camera.K,
-        Rc=camera.Rc,
-        rim_radius_mm=camera.rim_radius,
-        distortion=[float(v) for v in lens],
-    )
+    believed = with_lens_and_rim(camera, distortion=lens)
     save_camera(believed, args.save_camera, image_size=image_size)
 
 

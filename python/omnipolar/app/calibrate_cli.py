@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from omnipolar.cameras import CAMERA_MODELS, make_camera
+from omnipolar.cameras import CAMERA_MODELS, with_lens_and_rim
 
 _IMAGE_SUFFIXES = {".png", ".pgm", ".ppm", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"}
 
@@ -273,17 +273,8 @@ def run(args) -> int:
     # The camera record: the calibration as session, serve and PUT /api/calibration take it.
     record = result.record(rim)
     if args.rim_radius_mm is not None:  # the data sheet's rim (the fit knows no rim)
-        cam = result.camera
         record = replace(
-            record,
-            camera=make_camera(
-                cam.model,
-                cam.mirror_params,
-                cam.K,
-                Rc=cam.Rc,
-                rim_radius_mm=args.rim_radius_mm,
-                distortion=cam.distortion,
-            ),
+            record, camera=with_lens_and_rim(result.camera, rim_radius_mm=args.rim_radius_mm)
         )
     camera_path = out / "camera.json"
     save_camera(record, camera_path)
