@@ -217,8 +217,8 @@ class Device {
     meta["exact"] = truth.exact();
     meta["offset_mm"] = ToNumpy(truth.offset_mm, {3});
     meta["tilt_deg"] = ToNumpy(Eigen::Vector2d(truth.tilt_rad * (180.0 / M_PI)), {2});
-    meta["distortion"] =
-        ToNumpy(std::vector<double>(truth.distortion.begin(), truth.distortion.end()), {4});
+    const RadTan lens = capture::TrueDistortion(truth, camera);
+    meta["distortion"] = ToNumpy(std::vector<double>(lens.begin(), lens.end()), {4});
     meta["camera_radius_mm"] =
         truth.camera_radius_mm > 0.0
             ? truth.camera_radius_mm

@@ -31,7 +31,7 @@ MirrorOptics::MirrorOptics(const Camera& camera, const SimTruth& truth) {
       tilt.norm() > 0.0 ? Eigen::AngleAxisd(tilt.norm(), tilt / tilt.norm()).toRotationMatrix()
                         : Eigen::Matrix3d::Identity();
   lens_from_mirror_ = camera.Rc() * Q.transpose();
-  distortion_ = truth.distortion;
+  distortion_ = TrueDistortion(truth, camera);
   distorted_ = !IsZero(distortion_);
   center_ = Eigen::Vector3d(0.0, 0.0, -2.0 * e_) + truth.offset_mm;
   optical_axis_ = lens_from_mirror_.transpose() * Eigen::Vector3d::UnitZ();

@@ -58,6 +58,10 @@ const Camera& TrueBaseCamera(const SimTruth& truth, const Camera& believed) {
   return truth.camera ? *truth.camera : believed;
 }
 
+RadTan TrueDistortion(const SimTruth& truth, const Camera& base) {
+  return IsZero(truth.distortion) ? base.distortion() : truth.distortion;
+}
+
 Result<Eigen::VectorXd> ParseNumberList(const std::string& key, const std::string& text, int n) {
   Eigen::VectorXd values(n);
   const char* p = text.data();
@@ -128,7 +132,7 @@ Status CheckSimTruth(const SimTruth& truth, const Camera& believed, int width, i
     }
     imaged += Inside(rim_px, width, height);
   }
-  if (folded > 0 && !IsZero(truth.distortion)) {
+  if (folded > 0 && !IsZero(TrueDistortion(truth, camera))) {
     return Invalid(
         "sim:// parameter distortion: the lens folds over (is not one-to-one) "
         "inside the mirror's rim; smaller coefficients are needed");

@@ -9,7 +9,9 @@
 //     (x, y, 0) of F, Q = exp([tilt]x); the lens frame from F is then Rc Q^T, so a ray c of the
 //     lens frame is r = Q Rc^T c in F;
 //   - distortion: OpenCV's radial-tangential (k1, k2, p1, p2) on the lens's normalised
-//     coordinates (geometry/lens_distortion.h): pixel = K [Distort(x / z, y / z); 1];
+//     coordinates (geometry/lens_distortion.h): pixel = K [Distort(x / z, y / z); 1]; it
+//     replaces the base camera's lens, and without it the base camera's own lens is the true
+//     one (TrueDistortion);
 //   - camera: a camera record (the versioned JSON of omnipolar.save_camera) whose camera is
 //     the true one instead of the believed one; offset, tilt and distortion apply on top.
 // The camera's own body, which the mirror shows as the dark disc round its centre, is a disc of
@@ -51,6 +53,10 @@ double DefaultCameraRadiusMm(const Camera& camera);
 
 // The camera the sim's frames are made by: truth.camera, else the believed one.
 const Camera& TrueBaseCamera(const SimTruth& truth, const Camera& believed);
+
+// The true lens: the URI's distortion (or camera=FILE's), which replaces the base camera's;
+// without one, the base camera's own lens.
+RadTan TrueDistortion(const SimTruth& truth, const Camera& base);
 
 // kInvalidArgument naming the URI parameter, unless the truth can be rendered by `believed`
 // (or truth.camera) at width x height: offset and tilt need a hyperbolic or elliptic camera

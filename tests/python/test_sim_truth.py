@@ -9,6 +9,7 @@ import json
 import numpy as np
 import pytest
 
+import omnipolar as op
 from omnipolar import calib, capture
 from omnipolar.cameras import paper_camera
 
@@ -35,6 +36,29 @@ def test_frames_carry_the_true_misplacement_and_lens():
     assert np.array_equal(meta["R"], np.eye(3)) and np.array_equal(meta["t"], np.zeros(3))
     _, exact = one_frame("sim://?fps=0")
     assert exact["exact"] is True and exact["offset_mm"].tolist() == [0.0, 0.0, 0.0]
+
+
+def test_a_believed_lens_stays_the_true_lens_unless_the_uri_names_another():
+    """An offset-only bench for a believed camera with a lens renders through that lens (the
+    truth's offset on top of it), the same bench with the URI's distortion through the URI's."""
+    lens = (-0.05, 0.01, 0.001, -0.001)
+    cam = paper_camera()
+    with_lens = op.HyperbolicCamera(*cam.mirror_params, K=cam.K, rim_radius=30.0, distortion=lens)
+
+    def frame(uri, camera):
+        with capture.open(uri, camera=camera, trigger="software") as device:
+            device.trigger()
+            f = device.next_frame(timeout_ms=30000)
+            return f.array.copy(), device.frame_meta(f.sequence)
+
+    uri = "sim://?fps=0&offset_mm=0.3,0,0"
+    image, meta = frame(uri, with_lens)
+    assert meta["distortion"].tolist() == list(lens)
+    bare, bare_meta = frame(uri, cam)
+    assert bare_meta["distortion"].tolist() == [0.0] * 4
+    assert np.mean(np.abs(image.astype(float) - bare)) > 1.0  # the lens moved the picture
+    _, named = frame(uri + "&distortion=-0.02,0,0,0", with_lens)
+    assert named["distortion"].tolist() == [-0.02, 0.0, 0.0, 0.0]
 
 
 def distances_to(curve: np.ndarray, points: np.ndarray) -> np.ndarray:
