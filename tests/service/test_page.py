@@ -106,7 +106,10 @@ def test_capture_compute_and_click_draws_the_conic(server, browser, tmp_path):
     assert int(path.get_attribute("data-points")) > 10
     # The drawn path is the conic of the clicked pixel, and passes by its match in B.
     clicked = np.array([float(x) for x in path.get_attribute("data-source").split(",")])
-    assert np.hypot(*(clicked - (u, v))) < 2.0  # screen -> pixel mapping good to ~1 px
+    # The screen -> pixel mapping is good to the click's quantum: Chromium delivers clientX/Y in
+    # whole CSS pixels, each 1024 / width image pixels (2.005 px seen at this layout, loaded).
+    css_px = 1024 / box["width"]
+    assert np.hypot(*(clicked - (u, v))) < np.hypot(css_px, css_px) + 0.01, (clicked, (u, v))
     d = path.get_attribute("d")
     points = np.array(
         [[float(x) for x in p.split(",")] for p in d.replace("M", " ").replace("L", " ").split()]
