@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Every test on a fresh machine: set-up, then the lint (ruff, clang-format), the C++ tests
-# (ctest) and the Python tests (pytest). Extra arguments go to pytest.
+# (ctest) and the Python tests (pytest, one worker per core, a test file to a worker so that its
+# module fixtures are built once). Extra arguments go to pytest (e.g. -n 0 for one process).
 # OMNIPOLAR_TEST_REPORTS=DIR writes JUnit reports there (ctest.xml, pytest.xml), as
 # scripts/stress_tests.sh does.
 set -uo pipefail
@@ -21,7 +22,7 @@ fi
 ctest --test-dir build/wheel --output-on-failure --timeout 120 -j2 "${ctest_args[@]}"
 cxx_status=$?
 
-.venv/bin/python -m pytest "${pytest_args[@]}" "$@"
+.venv/bin/python -m pytest -n auto --dist loadfile "${pytest_args[@]}" "$@"
 py_status=$?
 
 [ $lint_status -eq 0 ] || echo "test.sh: the lint failed (exit $lint_status)" >&2
