@@ -2,6 +2,10 @@
 positions) and record one frame per pose, with the rig's reported position and the time in
 each frame's sidecar (docs/design.md §4).
 
+The camera is the paper's (scaled to --size) or, with --calibration FILE, the lab's camera
+record at the image size it was calibrated at; sweep.json keeps it, and `omnipolar batch`
+computes every pair with it.
+
 A sweep killed at any moment (even kill -9) and run again with the same command continues
 where it stopped: each pose's frame is frame_<pose index>, recorded whole or not at all, and
 the poses already recorded are skipped. A rig fault stops the sweep: the error names the pose
@@ -14,6 +18,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from omnipolar.app.calibration_option import add_calibration_option, read_calibration
 from omnipolar.app.rig_model_option import add_rig_model_argument
 
 DEFAULT_SIZE_PX = 1024
@@ -30,20 +35,21 @@ def run_sweep(
     camera_uri: str | None = None,
     rig_url: str | None = None,
     rig_model_path: Path | None = None,
-    size_px: int = DEFAULT_SIZE_PX,
+    size_px: int | None = None,
+    calibration=None,
     quiet: bool = False,
 ) -> dict:
-    """Record every pose of ``plan`` not yet recorded in ``out_dir``; returns a summary."""
+    """Record every pose of ``plan`` not yet recorded in ``out_dir``; returns a summary.
+    ``calibration``: a CameraRecord to use as the camera (default: the paper's camera at
+    ``size_px``, default 1024 px)."""
     from tqdm import tqdm
 
-    from omnipolar.app.camera_payload import camera_payload, scaled_camera
-    from omnipolar.app.lab import DEFAULT_RIG_MODEL, IMAGE_SIZE_PX, open_lab
+    from omnipolar.app.camera_payload import camera_payload
+    from omnipolar.app.lab import DEFAULT_RIG_MODEL, open_lab
     from omnipolar.app.sweep_files import commit_frame, open_sweep, write_recording_description
-    from omnipolar.cameras import paper_camera
     from omnipolar.rig.model import RigModel
 
-    if size_px < 64:
-        raise ValueError(f"--size must be >= 64 px, got {size_px}")
+    camera, image_size = _sweep_camera(calibration, size_px)
     rig_model_toml = (
         Path(rig_model_path).read_text(encoding="utf-8") if rig_model_path else DEFAULT_RIG_MODEL
     )
@@ -57,13 +63,9 @@ def run_sweep(
             f"the poses move axes {sorted(missing)} that the rig model does not have "
             f"(it has {rig_model.axis_names})"
         )
-    camera = scaled_camera(paper_camera(), size_px / IMAGE_SIZE_PX)
+    devices = {"camera_uri": camera_uri, "rig_url": rig_url, "image_size_px": list(image_size)}
     sweep = open_sweep(
-        out_dir,
-        plan,
-        rig_model_toml,
-        camera_payload(camera, image_size=(size_px, size_px)),
-        {"camera_uri": camera_uri, "rig_url": rig_url, "size_px": size_px},
+        out_dir, plan, rig_model_toml, camera_payload(camera, image_size=image_size), devices
     )
     done = set(sweep.frames())
     todo = [pose for pose in plan if pose.index not in done]
@@ -71,7 +73,7 @@ def run_sweep(
     if not todo:
         return summary
     with open_lab(
-        camera_uri, rig_url, camera=camera, rig_model=rig_model, image_size=(size_px, size_px)
+        camera_uri, rig_url, camera=camera, rig_model=rig_model, image_size=image_size
     ) as lab:
         write_recording_description(out_dir, lab.camera_description())
         lab.home()
@@ -94,6 +96,30 @@ def run_sweep(
                 summary["recorded"] += 1
                 bar.update(1)
     return summary
+
+
+def _sweep_camera(calibration, size_px: int | None):
+    """(camera, (width, height)): the record's camera at its own image size, or the paper's
+    camera scaled to size_px (default DEFAULT_SIZE_PX)."""
+    from omnipolar.app.camera_payload import scaled_camera
+    from omnipolar.app.lab import IMAGE_SIZE_PX
+    from omnipolar.cameras import paper_camera
+
+    if size_px is not None and size_px < 64:
+        raise ValueError(f"--size must be >= 64 px, got {size_px}")
+    if calibration is None:
+        size = size_px or DEFAULT_SIZE_PX
+        return scaled_camera(paper_camera(), size / IMAGE_SIZE_PX), (size, size)
+    if calibration.image_size is None:
+        size = size_px or DEFAULT_SIZE_PX
+        return calibration.camera, (size, size)
+    if size_px is not None and (size_px, size_px) != tuple(calibration.image_size):
+        width, height = calibration.image_size
+        raise ValueError(
+            f"--size {size_px}: the --calibration camera was calibrated at {width}x{height} px "
+            "and is used at that size (leave out --size)"
+        )
+    return calibration.camera, tuple(calibration.image_size)
 
 
 def _plan_from(args: argparse.Namespace):
@@ -135,12 +161,14 @@ def register(commands: argparse._SubParsersAction) -> None:
         "--rig", metavar="URL", default=None, help="GRBL port or pyserial URL (default: emulator)"
     )
     add_rig_model_argument(parser)
+    add_calibration_option(parser)
     parser.add_argument(
         "--size",
         type=int,
-        default=DEFAULT_SIZE_PX,
+        default=None,
         metavar="PX",
-        help=f"frame width and height, the camera scaled to it (default {DEFAULT_SIZE_PX})",
+        help=f"frame width and height, the paper's camera scaled to it (default "
+        f"{DEFAULT_SIZE_PX}; with --calibration the record's image size)",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -153,6 +181,7 @@ def register(commands: argparse._SubParsersAction) -> None:
             rig_url=args.rig,
             rig_model_path=args.rig_model,
             size_px=args.size,
+            calibration=read_calibration(args.calibration),
             quiet=args.quiet,
         )
         print(
