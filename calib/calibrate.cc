@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <sstream>
+#include <type_traits>
 
 #include "calib/calibrate_fit.h"
 #include "calib/calibrate_init.h"
@@ -89,6 +90,15 @@ void CalibrationOptions::Check() const {
     ThrowInvalid("fix_xi is for the unified model and must be > 0");
   }
   if (max_iterations < 1) ThrowInvalid("max_iterations must be >= 1");
+  if (rim) {
+    if (model == ModelId::kUnified) ThrowInvalid("rim: the unified model has no mirror rim");
+    if (!mirror_scale_mm && !(initial && initial->model() == model)) {
+      ThrowInvalid("rim: needs mirror_scale_mm (the rim's millimetres are the data sheet's)");
+    }
+    CheckPositive(rim->radius_px, "rim.radius_px");
+    CheckPositive(rim->rim_radius_mm, "rim.rim_radius_mm");
+    if (!rim->center_px.allFinite()) ThrowInvalid("rim.center_px must be finite");
+  }
 }
 
 CalibrationResult Calibrate(const std::vector<BoardView>& views,
@@ -202,15 +212,33 @@ CalibrationResult Calibrate(const std::vector<BoardView>& views,
     corners += static_cast<int>(r.rows());
   }
   result.rms_px = std::sqrt(sum2 / corners);
+  int rim_residuals = 0;
+  double rim2 = 0.0;
+  if (options.rim) {
+    VisitModel(model, [&](auto m) {
+      using Model = decltype(m);
+      if constexpr (!std::is_same_v<Model, UnifiedModel>) {
+        for (int k = 0; k < kRimSamples; ++k) {
+          double r = 0.0;
+          if (RimResidual<Model>(*options.rim, 2.0 * M_PI * k / kRimSamples)(intrinsics.data(),
+                                                                             &r)) {
+            rim2 += r * r;
+            ++rim_residuals;
+          }
+        }
+      }
+    });
+    if (rim_residuals > 0) result.rim_rms_px = std::sqrt(rim2 / rim_residuals);
+  }
   result.corners_used = corners;
   result.iterations = report.iterations;
   result.converged = report.converged;
   result.solver_message = report.message;
   for (int k : free_intrinsics) result.parameter_names.push_back(ParameterName(model, k));
-  const int dof = 2 * corners - static_cast<int>(free_intrinsics.size()) -
+  const int dof = 2 * corners + rim_residuals - static_cast<int>(free_intrinsics.size()) -
                   6 * static_cast<int>(fit_views.size());
   if (report.covariance.size() > 0 && dof > 0) {
-    result.covariance = report.covariance * (sum2 / dof);
+    result.covariance = report.covariance * ((sum2 + rim2) / dof);
   }
   return result;
 }

@@ -21,6 +21,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <limits>
 #include <optional>
 #include <string>
 #include <utility>
@@ -33,6 +34,17 @@ namespace omnipolar {
 
 enum class CalibrationLoss { kSquared, kHuber, kCauchy };
 enum class LensDistortion { kNone, kRadTan };  // radtan: OpenCV's k1, k2, p1, p2
+
+// The mirror's rim in the images: the circle of rim_radius_mm about the axis on the mirror (its
+// data sheet, in the gauge of mirror_scale_mm) is imaged on the circle fitted to its edge
+// (calib/rim_fit.h). Board views of an omnidirectional camera leave the principal point open to
+// ~0.5 px (a shift of it is nearly a turn of the camera, which the board poses absorb) and with
+// it the elevation of every ray to ~0.1 deg; the rim is fixed to the camera, so it pins them.
+struct RimObservation {
+  Eigen::Vector2d center_px = Eigen::Vector2d::Zero();
+  double radius_px = 0.0;
+  double rim_radius_mm = 0.0;
+};
 
 struct CalibrationOptions {
   ModelId model = ModelId::kUnified;
@@ -50,6 +62,9 @@ struct CalibrationOptions {
   bool fix_skew = false;
   bool fix_tilt = false;         // hold Rc = I (hyperbolic, elliptic)
   std::optional<double> fix_xi;  // unified only: hold xi at this value
+  // Mirror models only, with mirror_scale_mm (or an initial camera of the model): the rim joins
+  // the fit's last stage (kRimSamples residuals, in px, beside the corners).
+  std::optional<RimObservation> rim;
   int max_iterations = 200;
   // Throws std::invalid_argument naming the bad field.
   void Check() const;
@@ -66,6 +81,8 @@ struct CalibrationResult {
   Camera camera = UnifiedCamera(1.0, Eigen::Matrix3d::Identity());  // with its distortion
   Eigen::Vector4d distortion = Eigen::Vector4d::Zero();  // k1, k2, p1, p2: camera.distortion()
   double rms_px = 0.0;  // over every corner of the used views, without the robust loss
+  // With options.rim: the RMS (px) of the imaged rim's distance from the fitted circle; else NaN.
+  double rim_rms_px = std::numeric_limits<double>::quiet_NaN();
   // One entry per input view; NaN / nullopt for rejected views.
   std::vector<double> per_view_rms_px;
   std::vector<std::optional<BoardPose>> poses;

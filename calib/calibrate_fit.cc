@@ -83,6 +83,7 @@ FitCandidate FitFrom(IntrinsicParams intrinsics, std::vector<PoseParams> poses,
   stage.model = model;
   stage.free_intrinsics = FreeIntrinsics(model, options, !options.fix_skew,
                                          options.distortion == LensDistortion::kRadTan, xi_free);
+  if (options.rim) stage.rim = &*options.rim;
   FitCandidate c{intrinsics, poses, {}, stage.free_intrinsics, stage};
   c.report = SolveBoards(views, stage, &c.intrinsics, &c.poses);
   return c;

@@ -6,6 +6,7 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <memory>
+#include <type_traits>
 
 #include "calib/calibrate_residual.h"
 #include "geometry/mirror_models.h"
@@ -120,6 +121,14 @@ StageReport SolveBoards(const std::vector<BoardView>& views, const StageSettings
                                                views[v].board_mm.row(i).transpose()));
         problem.AddResidualBlock(cost, MakeLoss(settings.loss, settings.loss_scale_px), K,
                                  (*poses)[v].data());
+      }
+    }
+    if constexpr (!std::is_same_v<Model, UnifiedModel>) {
+      if (settings.rim == nullptr) return;
+      for (int k = 0; k < kRimSamples; ++k) {
+        auto* cost = new ceres::AutoDiffCostFunction<RimResidual<Model>, 1, kNumIntrinsics>(
+            new RimResidual<Model>(*settings.rim, 2.0 * M_PI * k / kRimSamples));
+        problem.AddResidualBlock(cost, MakeLoss(settings.loss, settings.loss_scale_px), K);
       }
     }
   });

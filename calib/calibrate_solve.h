@@ -24,6 +24,7 @@ struct StageSettings {
   double loss_scale_px = 1.0;
   int max_iterations = 200;
   bool covariance = false;
+  const RimObservation* rim = nullptr;  // the rim's residuals too (mirror models only)
 };
 
 struct StageReport {
@@ -34,8 +35,9 @@ struct StageReport {
   Eigen::MatrixXd covariance;  // of the free intrinsics in their order, unit residual variance
 };
 
-// views: clean views (finite rows only). Updates intrinsics and poses in place. The starting
-// point must be evaluable (every corner imaged), see CornerResiduals.
+// views: clean views (finite rows only); with settings.rim, kRimSamples rim residuals join
+// them. Updates intrinsics and poses in place. The starting point must be evaluable (every
+// corner imaged), see CornerResiduals.
 StageReport SolveBoards(const std::vector<BoardView>& views, const StageSettings& settings,
                         IntrinsicParams* intrinsics, std::vector<PoseParams>* poses);
 

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 #include "geometry/test_cameras.h"
@@ -77,7 +78,11 @@ void ExpectWithinCovariance(const CalibrationResult& r, const Camera& truth) {
       {"xi", {r.camera.mirror_params()[0], mirror}},
       {"b_mm", {r.camera.mirror_params().back(), mirror}},
       {"tilt_x_rad", {0.0, tilt_x}},
-      {"tilt_y_rad", {0.0, tilt_y}}};
+      {"tilt_y_rad", {0.0, tilt_y}},
+      {"k1", {r.distortion[0], truth.distortion()[0]}},
+      {"k2", {r.distortion[1], truth.distortion()[1]}},
+      {"p1", {r.distortion[2], truth.distortion()[2]}},
+      {"p2", {r.distortion[3], truth.distortion()[3]}}};
   Eigen::Vector3d w;
   {
     const Eigen::AngleAxisd aa(r.camera.Rc());
@@ -159,6 +164,93 @@ TEST(Calibrate, RefusesABoardThatIsNotPlanarAndMismatchedCounts) {
   EXPECT_THROW(Calibrate(views, options), std::invalid_argument);
   options.image_width = 0;
   EXPECT_THROW(Calibrate(views, options), std::invalid_argument);
+}
+
+// Boards on the walls of a room, 2.5 to 4 m away and at most 15 degrees below the mirror, all
+// round: what the sim room's boards give a camera on the rig. The elevations they span are too
+// few to tell focal length, mirror and lens apart.
+std::vector<BoardView> RenderWallViews(const Camera& camera, int count, std::mt19937_64* rng) {
+  std::normal_distribution<double> normal;
+  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  const RowMatrixX3d board = Board(8, 6, 100.0);
+  const Eigen::Vector3d centre(350.0, 250.0, 0.0);
+  std::vector<BoardView> views;
+  while (static_cast<int>(views.size()) < count) {
+    const double azimuth = 6.3 * uniform(*rng), elevation = -0.26 * uniform(*rng);
+    const Eigen::Vector3d d(std::cos(elevation) * std::cos(azimuth),
+                            std::cos(elevation) * std::sin(azimuth), std::sin(elevation));
+    const Eigen::Matrix3d R =
+        testing::RotationAbout({normal(*rng), normal(*rng), normal(*rng)}, 0.3 * uniform(*rng)) *
+        Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), -d).toRotationMatrix();
+    const Eigen::Vector3d t = (2500.0 + 1500.0 * uniform(*rng)) * d - R * centre;
+    RowMatrixX2d u = camera.Project((board * R.transpose()).rowwise() + t.transpose());
+    if (!u.allFinite()) continue;
+    for (Eigen::Index i = 0; i < u.rows(); ++i) {
+      u.row(i) += kNoisePx * Eigen::RowVector2d(normal(*rng), normal(*rng));
+    }
+    views.push_back({board, u});
+  }
+  return views;
+}
+
+// The circle through the camera's rim pixels (algebraic fit: they lie on one).
+RimObservation RimOf(const Camera& camera) {
+  const RowMatrixX2d u = camera.RimPixels(360);
+  Eigen::MatrixXd A(u.rows(), 3);
+  Eigen::VectorXd b(u.rows());
+  for (Eigen::Index i = 0; i < u.rows(); ++i) {
+    A.row(i) << 2.0 * u(i, 0), 2.0 * u(i, 1), 1.0;
+    b(i) = u.row(i).squaredNorm();
+  }
+  const Eigen::Vector3d x = A.colPivHouseholderQr().solve(b);
+  return {x.head<2>(), std::sqrt(x(2) + x.head<2>().squaredNorm()), camera.rim_radius()};
+}
+
+double SigmaOf(const CalibrationResult& r, const std::string& name) {
+  for (size_t k = 0; k < r.parameter_names.size(); ++k) {
+    if (r.parameter_names[k] == name) return std::sqrt(r.covariance(k, k));
+  }
+  return std::nan("");
+}
+
+TEST(Calibrate, TheRimPinsTheMirrorThatFarBoardsLeaveOpen) {
+  const HyperbolicCamera paper = testing::PaperHyperbolic();
+  const Camera truth = testing::WithDistortion(paper, RadTan{-0.05, 0.01, 0.001, -0.001});
+  std::mt19937_64 rng(testing::SeedFromTestName());
+  const std::vector<BoardView> views = RenderWallViews(truth, 16, &rng);
+  CalibrationOptions options;
+  options.model = ModelId::kHyperbolic;
+  options.image_width = options.image_height = 1024;
+  options.loss = CalibrationLoss::kSquared;
+  options.distortion = LensDistortion::kRadTan;
+  options.mirror_scale_mm = paper.mirror_params()[0];
+  const CalibrationResult boards_only = Calibrate(views, options);
+  options.rim = RimOf(truth);
+  const CalibrationResult with_rim = Calibrate(views, options);
+
+  // Boards alone leave b open by millimetres (measured ~10); the rim closes it to a tenth.
+  const double open = SigmaOf(boards_only, "b_mm"), pinned = SigmaOf(with_rim, "b_mm");
+  EXPECT_GT(open, 1.0);
+  EXPECT_LT(pinned, 0.3);
+  EXPECT_LT(pinned, open / 20.0);
+  std::printf("sigma b: %.3f mm from the boards alone, %.3f with the rim\n", open, pinned);
+  // The fitted camera images the rim on its circle, within what a rim fit is worth.
+  EXPECT_LT(with_rim.rim_rms_px, 0.15);
+  EXPECT_TRUE(std::isnan(boards_only.rim_rms_px));
+  ExpectWithinCovariance(with_rim, truth);
+}
+
+TEST(Calibrate, RefusesARimWithoutAMirrorOrItsScale) {
+  CalibrationOptions options;
+  options.image_width = options.image_height = 1024;
+  options.rim = RimObservation{Eigen::Vector2d(512.0, 512.0), 470.0, 30.0};
+  EXPECT_THROW(options.Check(), std::invalid_argument);  // the unified model has no rim
+  options.model = ModelId::kHyperbolic;
+  EXPECT_THROW(options.Check(), std::invalid_argument);  // no mirror_scale_mm
+  options.mirror_scale_mm = 28.1;
+  EXPECT_NO_THROW(options.Check());
+  options.rim->radius_px = std::nan("");
+  EXPECT_THROW(options.Check(), std::invalid_argument);
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 // Python bindings of the checkerboard calibration (calib/calibrate.h) and the exact
 // mirror <-> unified conversion (calib/model_conversion.h), into omnipolar._core.calib.
 // omnipolar/calib/board.py wraps them into the documented API.
+#include <nanobind/stl/array.h>
 #include <nanobind/stl/optional.h>
 #include <nanobind/stl/pair.h>
 #include <nanobind/stl/string.h>
@@ -71,6 +72,7 @@ nb::dict ResultDict(const CalibrationResult& r) {
   d["camera"] = CameraObject(r.camera);
   d["distortion"] = ToNumpy(r.distortion, {4});
   d["rms_px"] = r.rms_px;
+  d["rim_rms_px"] = r.rim_rms_px;
   d["per_view_rms_px"] = r.per_view_rms_px;
   nb::list poses;
   for (const auto& pose : r.poses) {
@@ -102,7 +104,8 @@ void BindCalibModel(nb::module_& calib) {
          std::pair<int, int> image_size, std::optional<const Camera*> initial,
          const std::string& loss, double loss_scale_px, const std::string& distortion,
          bool fix_skew, bool fix_tilt, std::optional<double> fix_xi,
-         std::optional<double> mirror_scale_mm, int max_iterations) {
+         std::optional<double> mirror_scale_mm, int max_iterations,
+         std::optional<std::array<double, 4>> rim) {
         CalibrationOptions options;
         options.model = ModelFromName(model);
         options.image_width = image_size.first;
@@ -116,6 +119,9 @@ void BindCalibModel(nb::module_& calib) {
         options.fix_xi = fix_xi;
         options.mirror_scale_mm = mirror_scale_mm;
         options.max_iterations = max_iterations;
+        if (rim) {  // (centre u, centre v, radius) px, rim radius mm
+          options.rim = RimObservation{Eigen::Vector2d((*rim)[0], (*rim)[1]), (*rim)[2], (*rim)[3]};
+        }
         const std::vector<BoardView> views = ViewsFrom(object_points, image_points);
         CalibrationResult result;
         {
@@ -127,7 +133,8 @@ void BindCalibModel(nb::module_& calib) {
       "object_points"_a, "image_points"_a, "model"_a, "image_size"_a, "initial"_a = nb::none(),
       "loss"_a = "huber", "loss_scale_px"_a = 1.0, "distortion"_a = "none", "fix_skew"_a = false,
       "fix_tilt"_a = false, "fix_xi"_a = nb::none(), "mirror_scale_mm"_a = nb::none(),
-      "max_iterations"_a = 200, "Raw calibration; use omnipolar.calib.calibrate.");
+      "max_iterations"_a = 200, "rim"_a = nb::none(),
+      "Raw calibration; use omnipolar.calib.calibrate.");
 
   calib.def(
       "unified_from_mirror",

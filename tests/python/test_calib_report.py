@@ -289,6 +289,14 @@ def test_bad_arguments(tmp_path, capsys):
         with pytest.raises(SystemExit) as exit_info:
             omnipolar_main(["calibrate", str(tmp_path), "--board", board, "--square-mm", square])
         assert exit_info.value.code == 2
+    # --rim-constraint needs the data sheet's mirror and rim, and a rim in the views.
+    Image.fromarray(np.full((64, 64), 128, np.uint8)).save(tmp_path / "grey.png")
+    board = ["calibrate", str(tmp_path), "--board", "6x8", "--square-mm", "42", "--quiet"]
+    mirror = ["--model", "hyperbolic", "--mirror-scale-mm", "28.1", "--out", str(tmp_path / "o")]
+    assert omnipolar_main([*board, *mirror, "--rim-constraint"]) == 2
+    assert "needs the mirror's data sheet" in capsys.readouterr().err
+    assert omnipolar_main([*board, *mirror, "--rim-radius-mm", "30", "--rim-constraint"]) == 2
+    assert "no mirror rim found" in capsys.readouterr().err
     with pytest.raises(ValueError, match="pattern_size must be"):
         _calib.detect_corners(np.zeros((64, 64), np.uint8), (6,))
     with pytest.raises(ValueError, match="mask must be"):

@@ -11,6 +11,7 @@ from shared_data import DATA
 
 import omnipolar as op
 from omnipolar import calib
+from omnipolar.cameras import paper_camera
 
 NOISE_PX = 0.3  # a good corner detector's error, per axis
 # Each estimate within 5 of its standard deviations (from result.covariance) of the truth: a
@@ -199,6 +200,41 @@ def test_bad_input_is_a_value_error():
         calib.calibrate(obj, [np.zeros((48, 3))], model="unified", image_size=(10, 10))
     with pytest.raises(ValueError, match="loss"):
         calib.calibrate(obj, [np.zeros((48, 2))], image_size=(10, 10), loss="l1")
+
+
+def rim_circle(camera, radius_offset_px=0.0):
+    """The circle through the camera's rim pixels (an algebraic fit: they lie on one), as
+    calib.fit_rim gives it (.center, .radius)."""
+    from types import SimpleNamespace
+
+    u = camera.rim_pixels(360)
+    A = np.column_stack([2 * u, np.ones(len(u))])
+    x = np.linalg.lstsq(A, (u**2).sum(axis=1), rcond=None)[0]
+    return SimpleNamespace(
+        center=x[:2], radius=float(np.sqrt(x[2] + x[:2] @ x[:2])) + radius_offset_px
+    )
+
+
+def test_the_rim_joins_the_fit():
+    """calibrate(rim=..., rim_radius_mm=...) images the rim onto its circle: the true circle is
+    met to a fraction of a pixel, and one 3 px too large pulls the focal length with it (the
+    boards alone say nothing of the rim; calib/calibrate_test.cc measures what the rim pins)."""
+    truth = op.HyperbolicCamera(28.1, 23.4, np.array(paper_camera().K), rim_radius=30.0)
+    obj, img, _ = render_views(truth, 8, np.random.default_rng(3))
+    options = dict(model="hyperbolic", image_size=(1024, 1024), mirror_scale_mm=28.1)
+    boards_only = calib.calibrate(obj, img, **options)
+    right = calib.calibrate(obj, img, rim=rim_circle(truth), rim_radius_mm=30.0, **options)
+    wrong = calib.calibrate(obj, img, rim=rim_circle(truth, 3.0), rim_radius_mm=30.0, **options)
+    assert np.isnan(boards_only.rim_rms_px) and right.to_dict()["rim_rms_px"] < 0.15
+    f = [r.camera.K[0, 0] for r in (boards_only, right, wrong)]
+    assert abs(f[1] - 1300.0) < 3.0, f  # boards alone: 1166 px (the valley of design §7)
+    assert f[2] - f[1] > 5.0, f  # measured +8.6 px: 3 px of 471 is 0.6 %
+    with pytest.raises(ValueError, match="go together"):
+        calib.calibrate(obj, img, rim=rim_circle(truth), **options)
+    with pytest.raises(ValueError, match="unified model has no mirror rim"):
+        calib.calibrate(
+            obj, img, image_size=(1024, 1024), rim=rim_circle(truth), rim_radius_mm=30.0
+        )
 
 
 def load_corner_text(path, size):

@@ -3,7 +3,7 @@
     omnipolar calibrate FOLDER_OR_REPLAY --board 6x8 --square-mm 42 --model parabolic \\
         [--board 9x6 --square-mm 100 ...] [--distortion none|radtan] [--out DIR]
         [--mirror-scale-mm A] [--rim-radius-mm R] [--export-opencv FILE.yml]
-        [--export-kalibr FILE.yaml] [--rim-mask]
+        [--export-kalibr FILE.yaml] [--rim-mask] [--rim-constraint]
 
 Writes DIR/camera.json, the camera record (omnipolar.camera_record: the fitted camera with its
 distortion, the image size and the fitted rim circle), which `omnipolar session`, `serve` and
@@ -22,7 +22,11 @@ is painted out of the search for the rest, so a smaller pattern cannot be found 
 board; each board found is a view of its own (its own pose). --mirror-scale-mm is the mirror's
 data-sheet size (a for hyperbolic and elliptic mirrors, b for the parabolic; images cannot tell
 it, docs/design.md §7) and --rim-radius-mm its rim: with both, the camera record is in the
-mirror's millimetres, as `omnipolar align --calibration` needs.
+mirror's millimetres, as `omnipolar align --calibration` needs. --rim-constraint makes the rim an
+observation of the fit: the rim of --rim-radius-mm, imaged, must fall on the rim circle fitted in
+the first view (boards far from the camera leave the mirror, the focal length and the principal
+point open: on the sim room b 21.1 mm for 23.4, f 1537 px for 1300; with the rim 23.5 mm,
+1297.7 px; docs/design.md §7).
 
 Also runnable as `python -m omnipolar calibrate ...`.
 """
@@ -211,6 +215,10 @@ def run(args) -> int:
     specs = board_specs(args.board, args.square_mm)
     if args.rim_radius_mm is not None and args.model == "unified":
         raise ValueError("--rim-radius-mm: the unified model has no mirror rim")
+    if args.rim_constraint and (args.rim_radius_mm is None or args.mirror_scale_mm is None):
+        raise ValueError(
+            "--rim-constraint needs the mirror's data sheet: --mirror-scale-mm and --rim-radius-mm"
+        )
 
     # The rim of the first view that has one; the report draws it and the coverage is measured
     # against it. A calibration does not need it, so a failed fit only leaves it out.
@@ -221,6 +229,8 @@ def run(args) -> int:
             break
         except ValueError:
             continue
+    if args.rim_constraint and rim is None:
+        raise ValueError("--rim-constraint: no mirror rim found in any view")
     mask = None
     if args.rim_mask:
         if rim is None:
@@ -257,6 +267,8 @@ def run(args) -> int:
         loss=args.loss,
         fix_skew=args.export_kalibr is not None,
         mirror_scale_mm=args.mirror_scale_mm,
+        rim=rim if args.rim_constraint else None,
+        rim_radius_mm=args.rim_radius_mm if args.rim_constraint else None,
     )
     out = Path(args.out)
     html_path = write_report(
@@ -305,6 +317,7 @@ def run(args) -> int:
         print(
             f"  rim: centre ({rim.center[0]:.2f}, {rim.center[1]:.2f}) px, radius "
             f"{rim.radius:.2f} px"
+            + (f"; the fit images it to {result.rim_rms_px:.3f} px" if args.rim_constraint else "")
         )
     print(f"  camera: {camera_path}")
     print(f"  report: {html_path}")
@@ -354,6 +367,13 @@ def register(subparsers) -> None:
         type=_positive,
         metavar="R",
         help="the mirror's rim radius (mm) for the camera record (default: none)",
+    )
+    p.add_argument(
+        "--rim-constraint",
+        action="store_true",
+        help="the mirror rim (--rim-radius-mm, with --mirror-scale-mm) joins the fit: imaged, it "
+        "must fall on the rim circle found in the views; pins the mirror, focal length and "
+        "principal point that far boards leave open (mirror models)",
     )
     p.add_argument(
         "--model", choices=CAMERA_MODELS, default="unified", help="camera model (default: unified)"

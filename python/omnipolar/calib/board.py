@@ -47,6 +47,7 @@ class CalibrationResult:
     converged: bool
     solver_message: str
     image_size: tuple
+    rim_rms_px: float = math.nan  # with `rim`: the imaged rim's RMS distance from its circle
 
     def record(self, rim=None) -> CameraRecord:
         """The camera record of the fitted camera, with the image size and (when given) the
@@ -88,6 +89,7 @@ class CalibrationResult:
             "iterations": self.iterations,
             "converged": self.converged,
             "solver_message": self.solver_message,
+            "rim_rms_px": num(self.rim_rms_px),
         }
 
 
@@ -105,6 +107,8 @@ def calibrate(
     fix_xi: float | None = None,
     mirror_scale_mm: float | None = None,
     max_iterations: int = 200,
+    rim=None,
+    rim_radius_mm: float | None = None,
 ) -> CalibrationResult:
     """Calibrates `model` from views of a planar board.
 
@@ -112,7 +116,10 @@ def calibrate(
     (u = column, v = row), None or empty where the detection failed, NaN rows for missed
     corners. image_size: (width, height) px. initial: a Camera to start from (else a search).
     loss: "huber" | "cauchy" | "squared", leaving the quadratic at loss_scale_px.
-    distortion: "none" | "radtan". Raises ValueError on inconsistent input.
+    distortion: "none" | "radtan". rim: the mirror rim's circle fitted in the images (.center,
+    .radius px; fit_rim's), with rim_radius_mm the rim's radius on the mirror (data sheet,
+    in mirror_scale_mm's gauge): the imaged rim must fall on that circle, which pins the
+    principal point (mirror models; docs/design.md §7). Raises ValueError on inconsistent input.
     """
     if model not in CAMERA_MODELS:
         raise ValueError(f"model must be one of {CAMERA_MODELS}, got {model!r}")
@@ -120,6 +127,14 @@ def calibrate(
         raise ValueError(f"image_size must be (width, height) in px, got {image_size!r}")
     w, h = (int(v) for v in image_size)
     object_points, image_points = list(object_points), list(image_points)
+    if (rim is None) != (rim_radius_mm is None):
+        raise ValueError(
+            "rim and rim_radius_mm go together (the circle and its size on the mirror)"
+        )
+    rim_observation = None
+    if rim is not None:
+        rim_observation = (float(rim.center[0]), float(rim.center[1]), float(rim.radius))
+        rim_observation += (float(rim_radius_mm),)
     raw = _calib._calibrate(
         object_points,
         image_points,
@@ -134,6 +149,7 @@ def calibrate(
         fix_xi,
         mirror_scale_mm,
         int(max_iterations),
+        rim_observation,
     )
     return CalibrationResult(
         camera=raw["camera"],
@@ -149,4 +165,5 @@ def calibrate(
         converged=raw["converged"],
         solver_message=raw["solver_message"],
         image_size=(w, h),
+        rim_rms_px=raw["rim_rms_px"],
     )
