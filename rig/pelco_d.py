@@ -33,6 +33,7 @@ from .transport import SerialTransport
 
 AXES = ["pan_deg", "tilt_deg"]
 _MAX_LEG_DEG = 170.0  # a head takes the short way round: legs under 180 fix the direction
+_STOPPED_DEG = 0.005  # two answers this close are one: positions come in hundredths
 
 
 def _pan_difference(a_deg: float, b_deg: float) -> float:
@@ -276,7 +277,8 @@ class PelcoDHead:
 
     def wait_idle(self, timeout_s: float = 30.0) -> dict[str, float]:
         """Poll the position every ``status_interval_s`` until the last target is reached
-        (within ``tolerance_deg``), or, without a target, until the position is steady."""
+        (within ``tolerance_deg``) and the head has stopped there (two answers alike), or,
+        without a target, until the position is steady. Returns where it stopped."""
         with self._lock:
             if self._target is None:
                 self._wait_steady(timeout_s)
@@ -285,6 +287,9 @@ class PelcoDHead:
                 while True:
                     position = self.position()
                     if self._arrived(position, self._target):
+                        # Within tolerance while still creeping the last hundredths: wait for
+                        # the stop, so that the position returned is where the head rests.
+                        self._wait_steady(max(deadline.remaining(), self.timeout_s), _STOPPED_DEG)
                         break
                     if deadline.expired:
                         raise RigTimeout(
@@ -398,23 +403,28 @@ class PelcoDHead:
         self._target = {**(self._target or {}), **targets}
         self._moving = True
 
-    def _arrived(self, position: dict[str, float], target: dict[str, float]) -> bool:
+    def _arrived(
+        self, position: dict[str, float], target: dict[str, float], tolerance_deg=None
+    ) -> bool:
+        tolerance = self.tolerance_deg if tolerance_deg is None else tolerance_deg
         for name, value in target.items():
             error = (
                 _pan_difference(position[name], value)
                 if name == "pan_deg"
                 else position[name] - value
             )
-            if abs(error) > self.tolerance_deg:
+            if abs(error) > tolerance:
                 return False
         return True
 
-    def _wait_steady(self, timeout_s: float) -> None:
+    def _wait_steady(self, timeout_s: float, tolerance_deg: float | None = None) -> None:
+        """Until two answers ``status_interval_s`` apart agree within ``tolerance_deg``
+        (default: the arrival tolerance)."""
         deadline = Deadline(timeout_s)
         previous = None
         while True:
             position = self.position()
-            if previous is not None and self._arrived(position, previous):
+            if previous is not None and self._arrived(position, previous, tolerance_deg):
                 return
             if deadline.expired:
                 raise RigTimeout(f"head still moving after {timeout_s} s (at {position})")

@@ -331,6 +331,18 @@ def test_reconnect_after_reappearing(make_head, tmp_path):
         emulator.close()
 
 
+def test_wait_idle_returns_where_the_head_stops_not_where_it_came_within_tolerance(
+    slow_emulator, make_head
+):
+    """With a wide tolerance the head is 'there' 5 deg early, at 30 deg/s; wait_idle still
+    returns the position it rests at (an early return once answered 12.48 for 12.5)."""
+    head = make_head(slow_emulator.port, max_speed_deg_s=SLOW_DEG_S, tolerance_deg=5.0)
+    head.connect()
+    head.move_to(pan_deg=40.0)
+    assert head.wait_idle(timeout_s=LONG_TIMEOUT_S)["pan_deg"] == pytest.approx(40.0, abs=0.005)
+    assert not slow_emulator.moving
+
+
 def test_silent_heads_are_driven_without_general_responses(make_head):
     emulator = PelcoDEmulator(general_response=False, max_speed_deg_s=360.0).start()
     try:
