@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <optional>
 #include <random>
 
 #include "geometry/test_cameras.h"
@@ -28,6 +29,20 @@ RowMatrixX3d Board(int cols, int rows, double square_mm) {
   return X;
 }
 
+// The board at X = R X_board + t as the camera images it, with the corner noise; nothing if a
+// corner is not imaged.
+std::optional<BoardView> NoisyView(const Camera& camera, const RowMatrixX3d& board,
+                                   const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
+                                   std::mt19937_64* rng) {
+  std::normal_distribution<double> normal;
+  RowMatrixX2d u = camera.Project((board * R.transpose()).rowwise() + t.transpose());
+  if (!u.allFinite()) return std::nullopt;
+  for (Eigen::Index i = 0; i < u.rows(); ++i) {
+    u.row(i) += kNoisePx * Eigen::RowVector2d(normal(*rng), normal(*rng));
+  }
+  return BoardView{board, u};
+}
+
 // Boards all round the camera, facing F within 35 degrees, 400-900 mm away; only views whose
 // every corner the camera images are kept.
 std::vector<BoardView> RenderViews(const Camera& camera, int count, std::mt19937_64* rng) {
@@ -46,13 +61,7 @@ std::vector<BoardView> RenderViews(const Camera& camera, int count, std::mt19937
         testing::RotationAbout({normal(*rng), normal(*rng), normal(*rng)}, 0.6 * uniform(*rng)) *
         facing * testing::RotationAbout(Eigen::Vector3d::UnitZ(), 6.3 * uniform(*rng));
     const Eigen::Vector3d t = (400.0 + 500.0 * uniform(*rng)) * d - R * centre;
-    const RowMatrixX3d X = (board * R.transpose()).rowwise() + t.transpose();
-    RowMatrixX2d u = camera.Project(X);
-    if (!u.allFinite()) continue;
-    for (Eigen::Index i = 0; i < u.rows(); ++i) {
-      u.row(i) += kNoisePx * Eigen::RowVector2d(normal(*rng), normal(*rng));
-    }
-    views.push_back({board, u});
+    if (auto view = NoisyView(camera, board, R, t, rng)) views.push_back(*view);
   }
   return views;
 }
@@ -183,12 +192,7 @@ std::vector<BoardView> RenderWallViews(const Camera& camera, int count, std::mt1
         testing::RotationAbout({normal(*rng), normal(*rng), normal(*rng)}, 0.3 * uniform(*rng)) *
         Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), -d).toRotationMatrix();
     const Eigen::Vector3d t = (2500.0 + 1500.0 * uniform(*rng)) * d - R * centre;
-    RowMatrixX2d u = camera.Project((board * R.transpose()).rowwise() + t.transpose());
-    if (!u.allFinite()) continue;
-    for (Eigen::Index i = 0; i < u.rows(); ++i) {
-      u.row(i) += kNoisePx * Eigen::RowVector2d(normal(*rng), normal(*rng));
-    }
-    views.push_back({board, u});
+    if (auto view = NoisyView(camera, board, R, t, rng)) views.push_back(*view);
   }
   return views;
 }
@@ -214,8 +218,12 @@ double SigmaOf(const CalibrationResult& r, const std::string& name) {
 }
 
 TEST(Calibrate, TheRimPinsTheMirrorThatFarBoardsLeaveOpen) {
+  // An aligned camera (Rc = I, held): with the lens free to tilt, its tilt and the principal
+  // point trade along the rim too (a 15 degree tilt was seen), so the rim is used aligned.
   const HyperbolicCamera paper = testing::PaperHyperbolic();
-  const Camera truth = testing::WithDistortion(paper, RadTan{-0.05, 0.01, 0.001, -0.001});
+  const HyperbolicCamera truth(paper.mirror_params()[0], paper.mirror_params()[1], paper.K(),
+                               Eigen::Matrix3d::Identity(), paper.rim_radius(),
+                               RadTan{-0.05, 0.01, 0.001, -0.001});
   std::mt19937_64 rng(testing::SeedFromTestName());
   const std::vector<BoardView> views = RenderWallViews(truth, 16, &rng);
   CalibrationOptions options;
@@ -224,11 +232,12 @@ TEST(Calibrate, TheRimPinsTheMirrorThatFarBoardsLeaveOpen) {
   options.loss = CalibrationLoss::kSquared;
   options.distortion = LensDistortion::kRadTan;
   options.mirror_scale_mm = paper.mirror_params()[0];
+  options.fix_tilt = true;
   const CalibrationResult boards_only = Calibrate(views, options);
   options.rim = RimOf(truth);
   const CalibrationResult with_rim = Calibrate(views, options);
 
-  // Boards alone leave b open by millimetres (measured ~10); the rim closes it to a tenth.
+  // Boards alone leave b open by millimetres (7 to 330 over seeds); the rim, to a fifth.
   const double open = SigmaOf(boards_only, "b_mm"), pinned = SigmaOf(with_rim, "b_mm");
   EXPECT_GT(open, 1.0);
   EXPECT_LT(pinned, 0.3);

@@ -24,9 +24,9 @@ data-sheet size (a for hyperbolic and elliptic mirrors, b for the parabolic; ima
 it, docs/design.md §7) and --rim-radius-mm its rim: with both, the camera record is in the
 mirror's millimetres, as `omnipolar align --calibration` needs. --rim-constraint makes the rim an
 observation of the fit: the rim of --rim-radius-mm, imaged, must fall on the rim circle fitted in
-the first view (boards far from the camera leave the mirror, the focal length and the principal
-point open: on the sim room b 21.1 mm for 23.4, f 1537 px for 1300; with the rim 23.5 mm,
-1297.7 px; docs/design.md §7).
+the first view, with the lens held on the mirror's axis (Rc = I: align the camera first). Boards
+far from the camera leave the mirror, the focal length and the principal point open: on the sim
+room b 21.1 mm for 23.4, f 1537 px for 1300; with the rim 23.5 mm, 1297.5 px (docs/design.md §7).
 
 Also runnable as `python -m omnipolar calibrate ...`.
 """
@@ -267,6 +267,7 @@ def run(args) -> int:
         loss=args.loss,
         fix_skew=args.export_kalibr is not None,
         mirror_scale_mm=args.mirror_scale_mm,
+        fix_tilt=args.rim_constraint,  # the lens on the axis: else its tilt trades with c
         rim=rim if args.rim_constraint else None,
         rim_radius_mm=args.rim_radius_mm if args.rim_constraint else None,
     )
@@ -373,7 +374,8 @@ def register(subparsers) -> None:
         action="store_true",
         help="the mirror rim (--rim-radius-mm, with --mirror-scale-mm) joins the fit: imaged, it "
         "must fall on the rim circle found in the views; pins the mirror, focal length and "
-        "principal point that far boards leave open (mirror models)",
+        "principal point that far boards leave open (mirror models; holds the lens on the "
+        "mirror's axis, Rc = I: align the camera first)",
     )
     p.add_argument(
         "--model", choices=CAMERA_MODELS, default="unified", help="camera model (default: unified)"
