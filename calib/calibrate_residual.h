@@ -114,6 +114,9 @@ struct RimResidual {
   bool operator()(const T* intrinsics, T* residual) const {
     using std::sqrt;
     const double r = rim_.rim_radius_mm;
+    if constexpr (std::is_same_v<Model, EllipticModel>) {
+      if (!(T(r) < intrinsics[kMirror1])) return false;  // the ellipse ends at b
+    }
     const T m[3] = {T(r * std::cos(phi_)), T(r * std::sin(phi_)),
                     MirrorHeightAt<Model>(intrinsics + kMirror0, r)};
     T u[2];
