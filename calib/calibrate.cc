@@ -21,19 +21,6 @@ constexpr int kMinCorners = 6;
 // value, where real lenses and mirrors put it.
 constexpr double kExtraXiStarts[] = {0.6, 1.6, 2.4};
 
-std::string MirrorName(ModelId model, int k) {
-  if (model == ModelId::kUnified) return "xi";
-  if (model == ModelId::kParabolic) return "b_mm";
-  return k == 0 ? "a_mm" : "b_mm";
-}
-
-std::string ParameterName(ModelId model, int k) {
-  static const char* kNames[] = {"fx",         "fy",         "skew", "cx", "cy", "",  "",
-                                 "tilt_x_rad", "tilt_y_rad", "k1",   "k2", "p1", "p2"};
-  if (k == kMirror0 || k == kMirror1) return MirrorName(model, k - kMirror0);
-  return kNames[k];
-}
-
 // The view's finite rows; throws on a contract violation.
 BoardView CleanView(const BoardView& view, int index) {
   if (view.board_mm.rows() != view.corners_px.rows()) {
@@ -234,7 +221,7 @@ CalibrationResult Calibrate(const std::vector<BoardView>& views,
   result.iterations = report.iterations;
   result.converged = report.converged;
   result.solver_message = report.message;
-  for (int k : free_intrinsics) result.parameter_names.push_back(ParameterName(model, k));
+  for (int k : free_intrinsics) result.parameter_names.push_back(IntrinsicName(model, k));
   const int dof = 2 * corners + rim_residuals - static_cast<int>(free_intrinsics.size()) -
                   6 * static_cast<int>(fit_views.size());
   if (report.covariance.size() > 0 && dof > 0) {

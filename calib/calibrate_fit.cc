@@ -13,20 +13,6 @@ namespace {
 // start is moved inside it by this much (the model's own fit then takes over).
 constexpr double kXiMin = 0.05, kXiMax = 0.995;
 
-std::vector<int> FreeIntrinsics(ModelId model, const CalibrationOptions& o, bool skew,
-                                bool distortion, bool xi) {
-  std::vector<int> free = {kFx, kFy, kCx, kCy};
-  if (skew) free.push_back(kSkew);
-  if (model == ModelId::kHyperbolic || model == ModelId::kElliptic) {
-    free.push_back(kMirror1);
-    if (!o.fix_tilt) free.insert(free.end(), {kTiltX, kTiltY});
-  }
-  if (model == ModelId::kUnified && xi) free.push_back(kMirror0);
-  if (distortion) free.insert(free.end(), {kK1, kK2, kP1, kP2});
-  std::sort(free.begin(), free.end());
-  return free;
-}
-
 double MirrorScale(const CalibrationOptions& o) {
   if (o.mirror_scale_mm) return *o.mirror_scale_mm;
   if (o.initial && o.initial->model() == o.model) return o.initial->mirror_params()[0];
@@ -43,6 +29,20 @@ PoseParams MirrorPose(const PoseParams& unified_pose, const Eigen::Matrix3d& D) 
 }
 
 }  // namespace
+
+std::vector<int> FreeIntrinsics(ModelId model, const CalibrationOptions& o, bool skew,
+                                bool distortion, bool xi) {
+  std::vector<int> free = {kFx, kFy, kCx, kCy};
+  if (skew) free.push_back(kSkew);
+  if (model == ModelId::kHyperbolic || model == ModelId::kElliptic) {
+    free.push_back(kMirror1);
+    if (!o.fix_tilt) free.insert(free.end(), {kTiltX, kTiltY});
+  }
+  if (model == ModelId::kUnified && xi) free.push_back(kMirror0);
+  if (distortion) free.insert(free.end(), {kK1, kK2, kP1, kP2});
+  std::sort(free.begin(), free.end());
+  return free;
+}
 
 bool XiFree(const CalibrationOptions& o) {
   return o.model == ModelId::kUnified ? !o.fix_xi : o.model != ModelId::kParabolic;

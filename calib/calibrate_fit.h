@@ -20,6 +20,10 @@ struct FitCandidate {
 // Whether xi (or the mirror shape it stands for) is estimated.
 bool XiFree(const CalibrationOptions& options);
 
+// The intrinsics a fit of `model` estimates under `options` (IntrinsicIndex values, sorted).
+std::vector<int> FreeIntrinsics(ModelId model, const CalibrationOptions& options, bool skew,
+                                bool distortion, bool xi);
+
 // From a unified start with its poses: the unified fit (no skew, no distortion; xi = 1 for the
 // parabolic mirror), for a mirror model the exact conversion, then every free parameter.
 // hold_xi: keep the start's xi in the first fit, so that a start away from the no-distortion

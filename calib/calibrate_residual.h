@@ -67,8 +67,17 @@ struct BoardCornerResidual {
   template <typename T>
   bool operator()(const T* intrinsics, const T* pose, T* residual) const {
     const T board[3] = {T(board_mm_.x()), T(board_mm_.y()), T(board_mm_.z())};
+    return ImageOf(intrinsics, pose, board, residual);
+  }
+
+  const Eigen::Vector3d& board_mm() const { return board_mm_; }
+
+  // The residual of the corner at P (mm) in a frame that `pose` maps to the mirror frame: the
+  // board's own (above) or a scene's (calibrate_scene.cc).
+  template <typename T>
+  bool ImageOf(const T* intrinsics, const T* pose, const T* P, T* residual) const {
     T X[3];
-    ceres::AngleAxisRotatePoint(pose, board, X);
+    ceres::AngleAxisRotatePoint(pose, P, X);
     for (int i = 0; i < 3; ++i) X[i] += pose[3 + i];
     T m[3], u[2];
     if (!Model::MirrorFromScene(intrinsics + kMirror0, X, m)) return false;

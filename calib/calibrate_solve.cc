@@ -29,6 +29,12 @@ BoardPose BoardPoseFrom(const PoseParams& p) {
 
 namespace {
 
+std::string MirrorName(ModelId model, int k) {
+  if (model == ModelId::kUnified) return "xi";
+  if (model == ModelId::kParabolic) return "b_mm";
+  return k == 0 ? "a_mm" : "b_mm";
+}
+
 ceres::LossFunction* MakeLoss(CalibrationLoss loss, double scale_px) {
   switch (loss) {
     case CalibrationLoss::kHuber:
@@ -60,8 +66,16 @@ void BoundMirror(ModelId model, double* intrinsics, ceres::Problem* problem) {
   }
 }
 
-// (J^T J)^-1 of the free intrinsics (the first n_intrinsics tangent columns), with the other
-// blocks marginalised. The columns are scaled to unit norm first: pixels, millimetres and
+}  // namespace
+
+std::string IntrinsicName(ModelId model, int k) {
+  static const char* kNames[] = {"fx",         "fy",         "skew", "cx", "cy", "",  "",
+                                 "tilt_x_rad", "tilt_y_rad", "k1",   "k2", "p1", "p2"};
+  if (k == kMirror0 || k == kMirror1) return MirrorName(model, k - kMirror0);
+  return kNames[k];
+}
+
+// The columns are scaled to unit norm first: pixels, millimetres and
 // radians differ by 1e6 in scale, which alone would make the unscaled J^T J look singular.
 Eigen::MatrixXd IntrinsicsCovariance(ceres::Problem* problem, const std::vector<double*>& blocks,
                                      int n_intrinsics) {
@@ -88,8 +102,6 @@ Eigen::MatrixXd IntrinsicsCovariance(ceres::Problem* problem, const std::vector<
   const Eigen::VectorXd d = norms.head(n_intrinsics).cwiseInverse();
   return d.asDiagonal() * Cs * d.asDiagonal();
 }
-
-}  // namespace
 
 bool CornerResiduals(ModelId model, const BoardView& view, const IntrinsicParams& intrinsics,
                      const PoseParams& pose, RowMatrixX2d* residuals) {

@@ -9,6 +9,10 @@
 
 #include "calib/calibrate.h"
 
+namespace ceres {
+class Problem;
+}
+
 namespace omnipolar {
 
 using PoseParams = std::array<double, 6>;  // angle-axis (rad), t (mm): X_F = R X_board + t
@@ -40,6 +44,14 @@ struct StageReport {
 // corner imaged), see CornerResiduals.
 StageReport SolveBoards(const std::vector<BoardView>& views, const StageSettings& settings,
                         IntrinsicParams* intrinsics, std::vector<PoseParams>* poses);
+
+// The name of intrinsic k (an IntrinsicIndex) of `model` in results: fx, ..., xi / a_mm / b_mm.
+std::string IntrinsicName(ModelId model, int k);
+
+// (J^T J)^-1 of the free intrinsics (the first n_intrinsics tangent columns of `blocks`, the
+// intrinsics first), the other blocks marginalised; empty when a gauge freedom is left open.
+Eigen::MatrixXd IntrinsicsCovariance(ceres::Problem* problem, const std::vector<double*>& blocks,
+                                     int n_intrinsics);
 
 // The residuals (px, (N, 2)) of one view; false if some corner is not imaged.
 bool CornerResiduals(ModelId model, const BoardView& view, const IntrinsicParams& intrinsics,

@@ -7,6 +7,7 @@
 #include <optional>
 #include <random>
 
+#include "calib/calibrate_scene.h"
 #include "geometry/test_cameras.h"
 
 namespace omnipolar {
@@ -247,6 +248,113 @@ TEST(Calibrate, TheRimPinsTheMirrorThatFarBoardsLeaveOpen) {
   EXPECT_LT(with_rim.rim_rms_px, 0.15);
   EXPECT_TRUE(std::isnan(boards_only.rim_rms_px));
   ExpectWithinCovariance(with_rim, truth);
+}
+
+// A rig's sweep past boards fixed in a room: `frames` camera poses (turned about the vertical,
+// moved along x) and four wall boards 2.5 to 4 m away; every view the camera images whole.
+struct SweptScene {
+  std::vector<BoardView> views;
+  std::vector<SceneView> ids;
+  std::vector<BoardPose> frames, boards;  // camera <- scene, scene <- board (board 0: I)
+};
+
+SweptScene SweepPastBoards(const Camera& camera, int frames, std::mt19937_64* rng) {
+  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  SweptScene scene;
+  const RowMatrixX3d board = Board(8, 6, 100.0);
+  std::vector<BoardPose> in_room;  // room <- board
+  for (int b = 0; b < 4; ++b) {
+    const double azimuth = 1.57 * b + 0.5 * uniform(*rng), elevation = -0.2 * uniform(*rng);
+    const Eigen::Vector3d d(std::cos(elevation) * std::cos(azimuth),
+                            std::cos(elevation) * std::sin(azimuth), std::sin(elevation));
+    const Eigen::Matrix3d R =
+        Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), -d).toRotationMatrix();
+    in_room.push_back(
+        {R, (2500.0 + 1500.0 * uniform(*rng)) * d - R * Eigen::Vector3d(350, 250, 0)});
+  }
+  const BoardPose room_from_scene = in_room[0];
+  for (const BoardPose& b : in_room) {
+    scene.boards.push_back({room_from_scene.R.transpose() * b.R,
+                            room_from_scene.R.transpose() * (b.t - room_from_scene.t)});
+  }
+  for (int f = 0; f < frames; ++f) {
+    // The camera at (x, 0, 0) in the room, turned by yaw: camera <- room, then <- scene.
+    const Eigen::Matrix3d yaw = testing::RotationAbout(Eigen::Vector3d::UnitZ(), 1.1 * f);
+    const Eigen::Vector3d centre(300.0 * (f % 3), 0.0, 0.0);
+    const BoardPose camera_from_room{yaw.transpose(), -yaw.transpose() * centre};
+    scene.frames.push_back({camera_from_room.R * room_from_scene.R,
+                            camera_from_room.R * room_from_scene.t + camera_from_room.t});
+    for (int b = 0; b < 4; ++b) {
+      const Eigen::Matrix3d R = scene.frames[f].R * scene.boards[b].R;
+      const Eigen::Vector3d t = scene.frames[f].R * scene.boards[b].t + scene.frames[f].t;
+      if (auto view = NoisyView(camera, board, R, t, rng)) {
+        scene.views.push_back(*view);
+        scene.ids.push_back({f, b});
+      }
+    }
+  }
+  return scene;
+}
+
+TEST(CalibrateScene, OneRigidSceneRecoversTheCameraAndPinsWhatFreeViewsLeaveOpen) {
+  const HyperbolicCamera paper = testing::PaperHyperbolic();
+  const HyperbolicCamera truth(paper.mirror_params()[0], paper.mirror_params()[1], paper.K(),
+                               Eigen::Matrix3d::Identity(), paper.rim_radius(),
+                               RadTan{-0.05, 0.01, 0.001, -0.001});
+  std::mt19937_64 rng(testing::SeedFromTestName());
+  const SweptScene scene = SweepPastBoards(truth, 12, &rng);
+  ASSERT_GE(scene.views.size(), 30u);
+  CalibrationOptions options;
+  options.model = ModelId::kHyperbolic;
+  options.image_width = options.image_height = 1024;
+  options.loss = CalibrationLoss::kSquared;
+  options.distortion = LensDistortion::kRadTan;
+  options.mirror_scale_mm = paper.mirror_params()[0];
+  options.fix_tilt = true;
+  const CalibrationResult per_view = Calibrate(scene.views, options);
+  // The start: the per-view camera, the scene's poses turned by ~1 degree and moved by ~10 mm.
+  SceneStart start{per_view.camera, scene.frames, scene.boards};
+  for (size_t k = 0; k < start.frames.size(); ++k) {
+    start.frames[k].R = testing::RotationAbout({1, 2, 3}, 0.02) * start.frames[k].R;
+    start.frames[k].t += Eigen::Vector3d(10.0, -5.0, 8.0);
+  }
+  for (size_t b = 1; b < start.boards.size(); ++b) start.boards[b].t.x() += 10.0;
+  const SceneCalibration fit = CalibrateScene(scene.views, scene.ids, start, options);
+  const CalibrationResult& r = fit.calibration;
+  // Not asserted: converged. The solver creeps along the b / f / k1 / k2 valley to the last
+  // iteration, which moves the rays by nothing measurable (200 against 2000 iterations: the
+  // boards' places by 0.2 mm).
+  EXPECT_NEAR(r.rms_px, std::sqrt(2.0) * kNoisePx, kRmsSlack * kNoisePx);
+  ASSERT_EQ(r.poses.size(), scene.views.size());
+  ExpectWithinCovariance(r, truth);
+  // Free views leave the principal point open to a turn of the camera; one scene pins it.
+  EXPECT_LT(SigmaOf(r, "cx"), SigmaOf(per_view, "cx") / 3.0)
+      << SigmaOf(r, "cx") << " px against " << SigmaOf(per_view, "cx");
+  std::printf("sigma cx: %.3f px per view, %.3f px in one scene\n", SigmaOf(per_view, "cx"),
+              SigmaOf(r, "cx"));
+  // Each board's pose in the scene is the truth's.
+  for (size_t b = 1; b < fit.boards.size(); ++b) {
+    EXPECT_LT((fit.boards[b].t - scene.boards[b].t).norm(), 50.0) << "board " << b;  // 1-2 %
+  }
+}
+
+TEST(CalibrateScene, RefusesIdsThatDoNotMatch) {
+  const Camera truth = testing::PaperHyperbolic();
+  std::mt19937_64 rng(testing::SeedFromTestName());
+  const SweptScene scene = SweepPastBoards(truth, 3, &rng);
+  CalibrationOptions options;
+  options.model = ModelId::kHyperbolic;
+  options.image_width = options.image_height = 1024;
+  options.mirror_scale_mm = 28.1;
+  SceneStart start{truth, scene.frames, scene.boards};
+  std::vector<SceneView> ids = scene.ids;
+  ids.pop_back();
+  EXPECT_THROW(CalibrateScene(scene.views, ids, start, options), std::invalid_argument);
+  ids = scene.ids;
+  ids[0].board = 9;
+  EXPECT_THROW(CalibrateScene(scene.views, ids, start, options), std::invalid_argument);
+  start.boards.push_back(BoardPose{});  // a board no view shows
+  EXPECT_THROW(CalibrateScene(scene.views, scene.ids, start, options), std::invalid_argument);
 }
 
 TEST(Calibrate, RefusesARimWithoutAMirrorOrItsScale) {

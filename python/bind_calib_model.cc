@@ -11,6 +11,7 @@
 
 #include "arrays.h"
 #include "calib/calibrate.h"
+#include "calib/calibrate_scene.h"
 #include "calib/model_conversion.h"
 #include "camera_objects.h"
 #include "geometry/check.h"
@@ -95,6 +96,56 @@ nb::dict ResultDict(const CalibrationResult& r) {
   return d;
 }
 
+CalibrationOptions OptionsFrom(const std::string& model, std::pair<int, int> image_size,
+                               std::optional<const Camera*> initial, const std::string& loss,
+                               double loss_scale_px, const std::string& distortion, bool fix_skew,
+                               bool fix_tilt, std::optional<double> fix_xi,
+                               std::optional<double> mirror_scale_mm, int max_iterations,
+                               std::optional<std::array<double, 4>> rim) {
+  CalibrationOptions options;
+  options.model = ModelFromName(model);
+  options.image_width = image_size.first;
+  options.image_height = image_size.second;
+  if (initial && *initial) options.initial = **initial;
+  options.loss = LossFromName(loss);
+  options.loss_scale_px = loss_scale_px;
+  options.distortion = DistortionFromName(distortion);
+  options.fix_skew = fix_skew;
+  options.fix_tilt = fix_tilt;
+  options.fix_xi = fix_xi;
+  options.mirror_scale_mm = mirror_scale_mm;
+  options.max_iterations = max_iterations;
+  if (rim) {  // (centre u, centre v, radius) px, rim radius mm
+    options.rim = RimObservation{Eigen::Vector2d((*rim)[0], (*rim)[1]), (*rim)[2], (*rim)[3]};
+  }
+  return options;
+}
+
+BoardPose PoseFrom(nb::handle pose, const std::string& what) {
+  nb::sequence pair = nb::cast<nb::sequence>(pose);
+  if (nb::len(pair) != 2) ThrowInvalid(what + " must be (R, t)");
+  BoardPose out;
+  out.R = AsMatrix3(pair[0], (what + " R").c_str());
+  out.t = AsVector3(pair[1], (what + " t").c_str());
+  return out;
+}
+
+std::vector<BoardPose> PosesFrom(const nb::sequence& poses, const std::string& what) {
+  std::vector<BoardPose> out;
+  for (size_t i = 0; i < nb::len(poses); ++i) {
+    out.push_back(PoseFrom(poses[i], what + "[" + std::to_string(i) + "]"));
+  }
+  return out;
+}
+
+nb::list PosesList(const std::vector<BoardPose>& poses) {
+  nb::list out;
+  for (const BoardPose& pose : poses) {
+    out.append(nb::make_tuple(MatrixToNumpy(pose.R), ToNumpy(pose.t, {3})));
+  }
+  return out;
+}
+
 }  // namespace
 
 void BindCalibModel(nb::module_& calib) {
@@ -106,22 +157,9 @@ void BindCalibModel(nb::module_& calib) {
          bool fix_skew, bool fix_tilt, std::optional<double> fix_xi,
          std::optional<double> mirror_scale_mm, int max_iterations,
          std::optional<std::array<double, 4>> rim) {
-        CalibrationOptions options;
-        options.model = ModelFromName(model);
-        options.image_width = image_size.first;
-        options.image_height = image_size.second;
-        if (initial && *initial) options.initial = **initial;
-        options.loss = LossFromName(loss);
-        options.loss_scale_px = loss_scale_px;
-        options.distortion = DistortionFromName(distortion);
-        options.fix_skew = fix_skew;
-        options.fix_tilt = fix_tilt;
-        options.fix_xi = fix_xi;
-        options.mirror_scale_mm = mirror_scale_mm;
-        options.max_iterations = max_iterations;
-        if (rim) {  // (centre u, centre v, radius) px, rim radius mm
-          options.rim = RimObservation{Eigen::Vector2d((*rim)[0], (*rim)[1]), (*rim)[2], (*rim)[3]};
-        }
+        const CalibrationOptions options =
+            OptionsFrom(model, image_size, initial, loss, loss_scale_px, distortion, fix_skew,
+                        fix_tilt, fix_xi, mirror_scale_mm, max_iterations, rim);
         const std::vector<BoardView> views = ViewsFrom(object_points, image_points);
         CalibrationResult result;
         {
@@ -135,6 +173,37 @@ void BindCalibModel(nb::module_& calib) {
       "fix_tilt"_a = false, "fix_xi"_a = nb::none(), "mirror_scale_mm"_a = nb::none(),
       "max_iterations"_a = 200, "rim"_a = nb::none(),
       "Raw calibration; use omnipolar.calib.calibrate.");
+
+  calib.def(
+      "_calibrate_scene",
+      [](nb::sequence object_points, nb::sequence image_points,
+         std::vector<std::pair<int, int>> frame_board, const Camera* camera, nb::sequence frames,
+         nb::sequence boards, const std::string& model, std::pair<int, int> image_size,
+         const std::string& loss, double loss_scale_px, const std::string& distortion,
+         bool fix_skew, bool fix_tilt, std::optional<double> fix_xi,
+         std::optional<double> mirror_scale_mm, int max_iterations,
+         std::optional<std::array<double, 4>> rim) {
+        const CalibrationOptions options =
+            OptionsFrom(model, image_size, std::nullopt, loss, loss_scale_px, distortion, fix_skew,
+                        fix_tilt, fix_xi, mirror_scale_mm, max_iterations, rim);
+        const std::vector<BoardView> views = ViewsFrom(object_points, image_points);
+        std::vector<SceneView> ids;
+        for (const auto& [frame, board] : frame_board) ids.push_back({frame, board});
+        SceneStart start{*camera, PosesFrom(frames, "frames"), PosesFrom(boards, "boards")};
+        SceneCalibration result;
+        {
+          nb::gil_scoped_release release;
+          result = CalibrateScene(views, ids, start, options);
+        }
+        nb::dict d = ResultDict(result.calibration);
+        d["frames"] = PosesList(result.frames);
+        d["boards"] = PosesList(result.boards);
+        return d;
+      },
+      "object_points"_a, "image_points"_a, "frame_board"_a, "camera"_a, "frames"_a, "boards"_a,
+      "model"_a, "image_size"_a, "loss"_a, "loss_scale_px"_a, "distortion"_a, "fix_skew"_a,
+      "fix_tilt"_a, "fix_xi"_a.none(), "mirror_scale_mm"_a.none(), "max_iterations"_a,
+      "rim"_a.none(), "Raw scene calibration; use omnipolar.calib.calibrate_scene.");
 
   calib.def(
       "unified_from_mirror",

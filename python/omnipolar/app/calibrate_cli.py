@@ -3,7 +3,7 @@
     omnipolar calibrate FOLDER_OR_REPLAY --board 6x8 --square-mm 42 --model parabolic \\
         [--board 9x6 --square-mm 100 ...] [--distortion none|radtan] [--out DIR]
         [--mirror-scale-mm A] [--rim-radius-mm R] [--export-opencv FILE.yml]
-        [--export-kalibr FILE.yaml] [--rim-mask] [--rim-constraint]
+        [--export-kalibr FILE.yaml] [--rim-mask] [--rim-constraint] [--fixed-boards]
 
 Writes DIR/camera.json, the camera record (omnipolar.camera_record: the fitted camera with its
 distortion, the image size and the fitted rim circle), which `omnipolar session`, `serve` and
@@ -27,6 +27,11 @@ observation of the fit: the rim of --rim-radius-mm, imaged, must fall on the rim
 the first view, with the lens held on the mirror's axis (Rc = I: align the camera first). Boards
 far from the camera leave the mirror, the focal length and the principal point open: on the sim
 room b 21.1 mm for 23.4, f 1537 px for 1300; with the rim 23.5 mm, 1297.5 px (docs/design.md §7).
+
+--fixed-boards: the boards do not move between the images (the camera does, e.g. a sweep of the
+rig): each image has one camera pose and each board one pose in the scene (calib.calibrate_scene),
+and a symmetric board's corners are renumbered to agree from image to image. On the sim room's
+aligned bench it halves the rays' elevation error (0.32 -> 0.13 deg with --rim-constraint).
 
 Also runnable as `python -m omnipolar calibrate ...`.
 """
@@ -239,12 +244,15 @@ def run(args) -> int:
 
     # One calibration view per board found: (image, board) pairs, in image order.
     view_names, objects, detections, image_points = [], [], [], []
-    for name, image in tqdm(
-        list(zip(names, images)), desc="corners", unit="view", disable=args.quiet
+    view_frames, view_boards = [], []  # for --fixed-boards: the image and the board of a view
+    for frame, (name, image) in enumerate(
+        tqdm(list(zip(names, images)), desc="corners", unit="view", disable=args.quiet)
     ):
-        for ((cols, rows), square), found in zip(
-            specs, detect_boards(image, specs, mask, _calib._detect_board)
+        for board, (((cols, rows), square), found) in enumerate(
+            zip(specs, detect_boards(image, specs, mask, _calib._detect_board))
         ):
+            view_frames.append(frame)
+            view_boards.append(board)
             view_names.append(name if len(specs) == 1 else f"{name} {cols}x{rows}")
             objects.append(board_points(cols, rows, square))
             detections.append(found)
@@ -258,7 +266,11 @@ def run(args) -> int:
         )
 
     height, width = images[0].shape
-    result = calib.calibrate(
+    fit, scene = calib.calibrate, {}
+    if args.fixed_boards:  # one pose per image and one per board (docs/design.md §7)
+        fit = calib.calibrate_scene
+        scene = {"frames": view_frames, "boards": view_boards}
+    result = fit(
         objects,
         image_points,
         model=args.model,
@@ -270,6 +282,7 @@ def run(args) -> int:
         fix_tilt=args.rim_constraint,  # the lens on the axis: else its tilt trades with c
         rim=rim if args.rim_constraint else None,
         rim_radius_mm=args.rim_radius_mm if args.rim_constraint else None,
+        **scene,
     )
     out = Path(args.out)
     html_path = write_report(
@@ -368,6 +381,13 @@ def register(subparsers) -> None:
         type=_positive,
         metavar="R",
         help="the mirror's rim radius (mm) for the camera record (default: none)",
+    )
+    p.add_argument(
+        "--fixed-boards",
+        action="store_true",
+        help="the boards stay put while the camera moves (a rig's sweep past a room's boards): "
+        "one pose per image and one per board, not one per view; pins the principal point "
+        "and the rays' elevations that free views leave open",
     )
     p.add_argument(
         "--rim-constraint",

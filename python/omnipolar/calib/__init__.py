@@ -13,4 +13,5 @@ from omnipolar.calib.rig_model import (  # noqa: F401  (the rig model from the c
     fit_rig_model,
 )
 from omnipolar.calib.rim import *  # noqa: F401,F403  (rim fit, pattern, alignment)
+from omnipolar.calib.scene import calibrate_scene  # noqa: F401  (boards fixed in one scene)
 from omnipolar.calib.target import *  # noqa: F401,F403  (alignment targets, TOML files)

@@ -1,0 +1,215 @@
+#include "calib/calibrate_scene.h"
+
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <string>
+#include <type_traits>
+
+#include "calib/calibrate_fit.h"
+#include "calib/calibrate_init.h"
+#include "calib/calibrate_residual.h"
+#include "calib/calibrate_solve.h"
+#include "geometry/check.h"
+
+namespace omnipolar {
+namespace {
+
+// A corner of a board in the scene: the board's pose in the scene, then the camera's.
+template <typename Model>
+struct SceneCornerResidual {
+  SceneCornerResidual(const Eigen::Vector2d& corner_px, const Eigen::Vector3d& board_mm)
+      : corner_(corner_px, board_mm) {}
+
+  template <typename T>
+  bool operator()(const T* intrinsics, const T* frame, const T* board, T* residual) const {
+    // The board's point in the scene frame, then the corner residual of the frame's pose.
+    const Eigen::Vector3d& X = corner_.board_mm();
+    const T local[3] = {T(X.x()), T(X.y()), T(X.z())};
+    T scene[3];
+    ceres::AngleAxisRotatePoint(board, local, scene);
+    for (int i = 0; i < 3; ++i) scene[i] += board[3 + i];
+    return corner_.ImageOf(intrinsics, frame, scene, residual);
+  }
+
+ private:
+  BoardCornerResidual<Model> corner_;
+};
+
+ceres::LossFunction* LossOf(const CalibrationOptions& o) {
+  if (o.loss == CalibrationLoss::kHuber) return new ceres::HuberLoss(o.loss_scale_px);
+  if (o.loss == CalibrationLoss::kCauchy) return new ceres::CauchyLoss(o.loss_scale_px);
+  return nullptr;
+}
+
+void CheckIds(const std::vector<BoardView>& views, const std::vector<SceneView>& ids,
+              const SceneStart& start) {
+  if (ids.size() != views.size()) {
+    std::ostringstream out;
+    out << "scene ids: one per view, got " << ids.size() << " for " << views.size() << " views";
+    ThrowInvalid(out.str());
+  }
+  std::vector<bool> frame_seen(start.frames.size()), board_seen(start.boards.size());
+  for (size_t v = 0; v < ids.size(); ++v) {
+    const SceneView& id = ids[v];
+    if (id.frame < 0 || id.frame >= static_cast<int>(start.frames.size()) || id.board < 0 ||
+        id.board >= static_cast<int>(start.boards.size())) {
+      std::ostringstream out;
+      out << "view " << v << ": frame " << id.frame << " or board " << id.board << " out of range ("
+          << start.frames.size() << " frames, " << start.boards.size() << " boards)";
+      ThrowInvalid(out.str());
+    }
+    frame_seen[id.frame] = board_seen[id.board] = true;
+  }
+  for (size_t f = 0; f < frame_seen.size(); ++f) {
+    if (!frame_seen[f]) ThrowInvalid("scene: frame " + std::to_string(f) + " has no view");
+  }
+  for (size_t b = 0; b < board_seen.size(); ++b) {
+    if (!board_seen[b]) ThrowInvalid("scene: board " + std::to_string(b) + " has no view");
+  }
+}
+
+// The view's finite rows.
+BoardView Finite(const BoardView& view) {
+  std::vector<Eigen::Index> keep;
+  for (Eigen::Index i = 0; i < view.board_mm.rows(); ++i) {
+    if (view.board_mm.row(i).allFinite() && view.corners_px.row(i).allFinite()) keep.push_back(i);
+  }
+  BoardView out{RowMatrixX3d(keep.size(), 3), RowMatrixX2d(keep.size(), 2)};
+  for (size_t k = 0; k < keep.size(); ++k) {
+    out.board_mm.row(k) = view.board_mm.row(keep[k]);
+    out.corners_px.row(k) = view.corners_px.row(keep[k]);
+  }
+  return out;
+}
+
+BoardPose Compose(const BoardPose& a, const BoardPose& b) { return {a.R * b.R, a.R * b.t + a.t}; }
+
+}  // namespace
+
+SceneCalibration CalibrateScene(const std::vector<BoardView>& input,
+                                const std::vector<SceneView>& ids, const SceneStart& start,
+                                const CalibrationOptions& options) {
+  options.Check();
+  CheckIds(input, ids, start);
+  if (start.camera.model() != options.model) {
+    ThrowInvalid("scene: the start camera is " + std::string(start.camera.model_name()) +
+                 ", the calibration " + std::string(ModelName(options.model)));
+  }
+  std::vector<BoardView> views;
+  for (const BoardView& view : input) views.push_back(Finite(view));
+
+  IntrinsicParams intrinsics = IntrinsicsOf(start.camera);
+  std::vector<PoseParams> frames, boards;
+  for (const BoardPose& pose : start.frames) frames.push_back(PoseParamsFrom(pose));
+  for (const BoardPose& pose : start.boards) boards.push_back(PoseParamsFrom(pose));
+
+  ceres::Problem problem;
+  double* K = intrinsics.data();
+  VisitModel(options.model, [&](auto m) {
+    using Model = decltype(m);
+    for (size_t v = 0; v < views.size(); ++v) {
+      for (Eigen::Index i = 0; i < views[v].board_mm.rows(); ++i) {
+        auto* cost =
+            new ceres::AutoDiffCostFunction<SceneCornerResidual<Model>, 2, kNumIntrinsics, 6, 6>(
+                new SceneCornerResidual<Model>(views[v].corners_px.row(i).transpose(),
+                                               views[v].board_mm.row(i).transpose()));
+        problem.AddResidualBlock(cost, LossOf(options), K, frames[ids[v].frame].data(),
+                                 boards[ids[v].board].data());
+      }
+    }
+    if constexpr (!std::is_same_v<Model, UnifiedModel>) {
+      if (!options.rim) return;
+      for (int k = 0; k < kRimSamples; ++k) {
+        auto* cost = new ceres::AutoDiffCostFunction<RimResidual<Model>, 1, kNumIntrinsics>(
+            new RimResidual<Model>(*options.rim, 2.0 * M_PI * k / kRimSamples));
+        problem.AddResidualBlock(cost, LossOf(options), K);
+      }
+    }
+  });
+  problem.SetParameterBlockConstant(boards[0].data());  // the scene's frame
+  const std::vector<int> free =
+      FreeIntrinsics(options.model, options, !options.fix_skew,
+                     options.distortion == LensDistortion::kRadTan, XiFree(options));
+  std::vector<int> held;
+  for (int k = 0; k < kNumIntrinsics; ++k) {
+    if (std::find(free.begin(), free.end(), k) == free.end()) held.push_back(k);
+  }
+  if (!held.empty()) problem.SetManifold(K, new ceres::SubsetManifold(kNumIntrinsics, held));
+  if (options.model == ModelId::kHyperbolic || options.model == ModelId::kElliptic) {
+    problem.SetParameterLowerBound(K, kMirror1, 1e-6 * K[kMirror0]);
+  }
+  if (options.model == ModelId::kElliptic) {
+    problem.SetParameterUpperBound(K, kMirror1, (1.0 - 1e-9) * K[kMirror0]);
+  }
+  if (options.model == ModelId::kUnified) problem.SetParameterLowerBound(K, kMirror0, 1e-9);
+
+  ceres::Solver::Options solver;
+  solver.linear_solver_type = ceres::DENSE_QR;  // ~150 parameters: the scene is small
+  solver.max_num_iterations = options.max_iterations;
+  solver.function_tolerance = 1e-10;  // a flat valley (b, f, k1, k2) creeps on below it
+  solver.parameter_tolerance = 1e-10;
+  solver.num_threads = 1;
+  ceres::Solver::Summary summary;
+  ceres::Solve(solver, &problem, &summary);
+
+  SceneCalibration out;
+  CalibrationResult& r = out.calibration;
+  r.camera = CameraFromIntrinsics(options.model, intrinsics, start.camera.rim_radius());
+  r.distortion << intrinsics[kK1], intrinsics[kK2], intrinsics[kP1], intrinsics[kP2];
+  for (const PoseParams& p : frames) out.frames.push_back(BoardPoseFrom(p));
+  for (const PoseParams& p : boards) out.boards.push_back(BoardPoseFrom(p));
+  double sum2 = 0.0;
+  int corners = 0;
+  for (size_t v = 0; v < views.size(); ++v) {
+    const BoardPose pose = Compose(out.frames[ids[v].frame], out.boards[ids[v].board]);
+    RowMatrixX2d res;
+    if (!CornerResiduals(options.model, views[v], intrinsics, PoseParamsFrom(pose), &res)) {
+      ThrowInvalid("scene: a corner left the model's domain after the fit");
+    }
+    r.per_view_rms_px.push_back(
+        std::sqrt(res.squaredNorm() / std::max<Eigen::Index>(1, res.rows())));
+    r.poses.push_back(pose);
+    sum2 += res.squaredNorm();
+    corners += static_cast<int>(res.rows());
+  }
+  r.rms_px = std::sqrt(sum2 / std::max(1, corners));
+  r.corners_used = corners;
+  double rim2 = 0.0;
+  int rim_residuals = 0;
+  if (options.rim) {
+    VisitModel(options.model, [&](auto m) {
+      using Model = decltype(m);
+      if constexpr (!std::is_same_v<Model, UnifiedModel>) {
+        for (int k = 0; k < kRimSamples; ++k) {
+          double e = 0.0;
+          if (RimResidual<Model>(*options.rim, 2.0 * M_PI * k / kRimSamples)(K, &e)) {
+            rim2 += e * e;
+            ++rim_residuals;
+          }
+        }
+      }
+    });
+    if (rim_residuals > 0) r.rim_rms_px = std::sqrt(rim2 / rim_residuals);
+  }
+  r.iterations = static_cast<int>(summary.iterations.size());
+  r.converged = summary.termination_type == ceres::CONVERGENCE;
+  r.solver_message = summary.message;
+  for (int k : free) r.parameter_names.push_back(IntrinsicName(options.model, k));
+  if (summary.IsSolutionUsable()) {
+    std::vector<double*> blocks = {K};
+    for (PoseParams& p : frames) blocks.push_back(p.data());
+    for (size_t b = 1; b < boards.size(); ++b) blocks.push_back(boards[b].data());
+    const Eigen::MatrixXd covariance =
+        IntrinsicsCovariance(&problem, blocks, static_cast<int>(free.size()));
+    const int dof = 2 * corners + rim_residuals - static_cast<int>(free.size()) -
+                    6 * static_cast<int>(frames.size() + boards.size() - 1);
+    if (covariance.size() > 0 && dof > 0) r.covariance = covariance * ((sum2 + rim2) / dof);
+  }
+  return out;
+}
+
+}  // namespace omnipolar

@@ -1,0 +1,104 @@
+"""calib.calibrate_scene on a synthetic sweep past the sim room's boards (their measured places,
+calib.sim_target): views whose symmetric boards a detector numbered from the other end, or
+turned by a quarter, are renumbered and used; a view that fits its image under no numbering is
+left out with the reason (calib/calibrate_test.cc tests what one scene pins)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import omnipolar as op
+from omnipolar import calib
+from omnipolar.app.calibrate_cli import board_points
+from omnipolar.calib.scene import _numberings
+from omnipolar.cameras import paper_camera
+
+NOISE_PX = 0.2
+ELEVATION_DEG = 0.6  # 6 poses of far boards: 0.43 deg RMS measured (per view: 0.46)
+# The true camera: the paper's mirror and K on the axis, with a lens.
+TRUTH = op.HyperbolicCamera(
+    28.1, 23.4, np.array(paper_camera().K), rim_radius=30.0,
+    distortion=np.array([-0.05, 0.01, 0.001, -0.001]),
+)  # fmt: skip
+
+
+def yaw(deg):
+    a = np.radians(deg)
+    return np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
+
+
+def sweep(rng):
+    """(objects, pixels, frames, boards, true corners in the camera frame) of every board the
+    camera images whole, from 6 poses of a rail and turntable."""
+    views = ([], [], [], [], [])
+    poses = [(0, 0), (0, 60), (0, 120), (300, 180), (300, 240), (300, 300)]  # rail mm, turn deg
+    for frame, (rail, turn) in enumerate(poses):
+        R, centre = yaw(turn), np.array([rail, 0.0, 0.0]) + yaw(turn) @ [60.0, 0.0, 0.0]
+        for board, spec in enumerate(calib.sim_target("room").boards):
+            obj = board_points(*spec.inner_corners, spec.square_mm)
+            world = spec.origin_mm + obj[:, :1] * spec.col_axis + obj[:, 1:2] * spec.row_axis
+            seen = (world - centre) @ R  # the camera frame: the world turned by the turntable
+            u = TRUTH.project(seen)
+            radius = np.linalg.norm(u - 511.5, axis=1)
+            if not np.all(np.isfinite(u)) or radius.max() > 470 or radius.min() < 60:
+                continue
+            noisy = u + rng.normal(0, NOISE_PX, u.shape)
+            for values, value in zip(views, (obj, noisy, frame, board, seen)):
+                values.append(value)
+    return views
+
+
+def test_symmetric_boards_numbered_from_the_other_end_are_renumbered():
+    rng = np.random.default_rng(5)
+    objects, pixels, frames, boards, seen = sweep(rng)
+    assert len(objects) >= 20
+    pixels = [p.copy() for p in pixels]
+    flipped = [2, 7, 11]  # numbered from the other end
+    for i in flipped:
+        pixels[i] = pixels[i][::-1]
+    scrambled = 4  # a detection that is not this board's grid at all
+    pixels[scrambled] = pixels[scrambled][rng.permutation(len(pixels[scrambled]))]
+    result = calib.calibrate_scene(
+        objects, pixels, frames, boards, model="hyperbolic", image_size=(1024, 1024),
+        distortion="radtan", mirror_scale_mm=28.1, fix_tilt=True,
+    )  # fmt: skip
+    left_out = [i for i, _ in result.rejected]
+    assert scrambled in left_out and not set(flipped) & set(left_out), result.rejected
+    assert result.rms_px < 2 * NOISE_PX, result.rms_px
+    # Every view of a board is numbered alike: its pose puts the board's corners where that
+    # board's are, under one numbering per board (which end is first is the scene's choice).
+    numbering_of = {}
+    for i, pose in enumerate(result.poses):
+        if pose is None:
+            continue
+        placed = objects[i] @ pose[0].T + pose[1]
+        cols, rows = calib.sim_target("room").boards[boards[i]].inner_corners
+        matches = [
+            k
+            for k, order in enumerate(_numberings(cols, rows))
+            if np.linalg.norm(placed - seen[i][order], axis=1).max()
+            < 0.02 * np.linalg.norm(seen[i][0])
+        ]
+        assert len(matches) == 1, (i, matches)
+        numbering_of.setdefault(boards[i], set()).add(matches[0])
+    assert all(len(k) == 1 for k in numbering_of.values()), numbering_of
+    # The rays, not the parameters (f, b and k1, k2 trade along a valley): every pixel between
+    # the camera's reflection and the rim sees its true ray's elevation (the angle to the axis:
+    # a turn about the axis is the scene's to choose) within ELEVATION_DEG.
+    v, u = np.mgrid[0:1024:16, 0:1024:16]
+    pixels_grid = np.column_stack([u.ravel(), v.ravel()]).astype(float)
+    radius = np.linalg.norm(pixels_grid - 511.5, axis=1)
+    pixels_grid = pixels_grid[(radius > 60) & (radius < 440)]
+    elevation = [
+        np.degrees(np.arcsin(c.bearing(pixels_grid)[:, 2])) for c in (result.camera, TRUTH)
+    ]
+    error_deg = np.abs(elevation[0] - elevation[1])
+    print(f"\nelevations: {np.sqrt(np.mean(error_deg**2)):.4f} deg RMS, {error_deg.max():.4f} max")
+    assert error_deg.max() < ELEVATION_DEG, error_deg.max()
+
+
+def test_ids_must_match_the_views():
+    objects, pixels, frames, boards, _ = sweep(np.random.default_rng(1))
+    with pytest.raises(ValueError, match="one per view"):
+        calib.calibrate_scene(objects, pixels, frames[:-1], boards, image_size=(1024, 1024))
