@@ -432,6 +432,23 @@ def test_several_boards_of_one_scene_are_views_with_their_own_squares(tmp_path):
     ]
     assert np.allclose(distances, np.hypot(1220.0, 50.0), atol=15.0), distances
 
+    # --fixed-boards: the two boards are one scene the camera moves in, so their relation is one
+    # pose for every image: the same distance to a fraction of a millimetre, still the world's.
+    scene = tmp_path / "scene"
+    code = omnipolar_main(
+        ["calibrate", str(views), "--board", "6x4", "--square-mm", "120", "--board", "9x6"]
+        + ["--square-mm", "100", "--model", "unified", "--fixed-boards", "--out", str(scene)]
+        + ["--quiet"]
+    )
+    assert code == 0
+    fit = json.loads((scene / "report.json").read_text())["calibration"]
+    assert all(p is not None for p in fit["poses"]) and fit["rms_px"] < 0.3, fit["rejected"]
+    rigid = [
+        np.linalg.norm(centre(big, 9, 6, 100.0) - centre(small, 6, 4, 120.0))
+        for big, small in zip(fit["poses"][0::2], fit["poses"][1::2])
+    ]
+    assert np.ptp(rigid) < 0.5 and abs(rigid[0] - np.hypot(1220.0, 50.0)) < 15.0, rigid
+
     # The same views as a hyperbolic mirror of the data sheet's scale and rim: the record is in
     # the mirror's millimetres (a fit alone cannot tell the scale, docs/design.md §7).
     mirror = tmp_path / "mirror"

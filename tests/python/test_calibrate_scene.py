@@ -11,7 +11,6 @@ import pytest
 import omnipolar as op
 from omnipolar import calib
 from omnipolar.app.calibrate_cli import board_points
-from omnipolar.calib.scene import _numberings
 from omnipolar.cameras import paper_camera
 
 NOISE_PX = 0.2
@@ -66,23 +65,12 @@ def test_symmetric_boards_numbered_from_the_other_end_are_renumbered():
     left_out = [i for i, _ in result.rejected]
     assert scrambled in left_out and not set(flipped) & set(left_out), result.rejected
     assert result.rms_px < 2 * NOISE_PX, result.rms_px
-    # Every view of a board is numbered alike: its pose puts the board's corners where that
-    # board's are, under one numbering per board (which end is first is the scene's choice).
-    numbering_of = {}
+    # Each view's pose fits its pixels as given: in one rigid scene a view numbered from the
+    # other end fits only if it was renumbered (its corners would be a board-length off).
     for i, pose in enumerate(result.poses):
-        if pose is None:
-            continue
-        placed = objects[i] @ pose[0].T + pose[1]
-        cols, rows = calib.sim_target("room").boards[boards[i]].inner_corners
-        matches = [
-            k
-            for k, order in enumerate(_numberings(cols, rows))
-            if np.linalg.norm(placed - seen[i][order], axis=1).max()
-            < 0.02 * np.linalg.norm(seen[i][0])
-        ]
-        assert len(matches) == 1, (i, matches)
-        numbering_of.setdefault(boards[i], set()).add(matches[0])
-    assert all(len(k) == 1 for k in numbering_of.values()), numbering_of
+        if pose is not None:
+            reprojected = result.camera.project(objects[i] @ pose[0].T + pose[1])
+            assert np.sqrt(np.mean(np.sum((reprojected - pixels[i]) ** 2, axis=1))) < 3 * NOISE_PX
     # The rays, not the parameters (f, b and k1, k2 trade along a valley): every pixel between
     # the camera's reflection and the rim sees its true ray's elevation (the angle to the axis:
     # a turn about the axis is the scene's to choose) within ELEVATION_DEG.

@@ -137,7 +137,8 @@ def calibrate_scene(
     """Calibrates `model` from views of boards fixed in one scene: frames[i] is the image view
     i is from, boards[i] the board it shows (ints). Takes calibrate's options (loss, distortion,
     fix_skew, fix_tilt, fix_xi, mirror_scale_mm, max_iterations, rim, rim_radius_mm). The
-    result's poses are each view's camera <- board pose; views left out are in `rejected`."""
+    result's poses are each view's camera <- board pose for its corners as given (renumbered or
+    not); views left out are in `rejected`."""
     object_points, image_points = list(object_points), list(image_points)
     frames, boards = [int(f) for f in frames], [int(b) for b in boards]
     if not len(frames) == len(boards) == len(object_points):
@@ -195,7 +196,11 @@ def calibrate_scene(
     )
     poses, per_view_rms = [None] * len(object_points), [float("nan")] * len(object_points)
     for k, i in enumerate(used):
-        poses[i], per_view_rms[i] = raw["poses"][k], raw["per_view_rms_px"][k]
+        # The fit's pose is of the renumbered corners; the grid's symmetry G (G X_j = X_n[j])
+        # turns it into the pose of the corners as given, which the view's pixels fit as well.
+        X = np.asarray(object_points[i], float)
+        poses[i] = _compose(raw["poses"][k], _rigid(X, X[numbering[i]]))
+        per_view_rms[i] = raw["per_view_rms_px"][k]
     return CalibrationResult(
         camera=raw["camera"],
         distortion=raw["distortion"],
