@@ -199,33 +199,17 @@ CalibrationResult Calibrate(const std::vector<BoardView>& views,
     corners += static_cast<int>(r.rows());
   }
   result.rms_px = std::sqrt(sum2 / corners);
-  int rim_residuals = 0;
-  double rim2 = 0.0;
-  if (options.rim) {
-    VisitModel(model, [&](auto m) {
-      using Model = decltype(m);
-      if constexpr (!std::is_same_v<Model, UnifiedModel>) {
-        for (int k = 0; k < kRimSamples; ++k) {
-          double r = 0.0;
-          if (RimResidual<Model>(*options.rim, 2.0 * M_PI * k / kRimSamples)(intrinsics.data(),
-                                                                             &r)) {
-            rim2 += r * r;
-            ++rim_residuals;
-          }
-        }
-      }
-    });
-    if (rim_residuals > 0) result.rim_rms_px = std::sqrt(rim2 / rim_residuals);
-  }
+  const RimFit rim_fit = options.rim ? RimResidualsAt(model, *options.rim, intrinsics) : RimFit{};
+  if (rim_fit.count > 0) result.rim_rms_px = std::sqrt(rim_fit.sum2 / rim_fit.count);
   result.corners_used = corners;
   result.iterations = report.iterations;
   result.converged = report.converged;
   result.solver_message = report.message;
   for (int k : free_intrinsics) result.parameter_names.push_back(IntrinsicName(model, k));
-  const int dof = 2 * corners + rim_residuals - static_cast<int>(free_intrinsics.size()) -
+  const int dof = 2 * corners + rim_fit.count - static_cast<int>(free_intrinsics.size()) -
                   6 * static_cast<int>(fit_views.size());
   if (report.covariance.size() > 0 && dof > 0) {
-    result.covariance = report.covariance * ((sum2 + rim2) / dof);
+    result.covariance = report.covariance * ((sum2 + rim_fit.sum2) / dof);
   }
   return result;
 }

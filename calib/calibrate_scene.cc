@@ -39,12 +39,6 @@ struct SceneCornerResidual {
   BoardCornerResidual<Model> corner_;
 };
 
-ceres::LossFunction* LossOf(const CalibrationOptions& o) {
-  if (o.loss == CalibrationLoss::kHuber) return new ceres::HuberLoss(o.loss_scale_px);
-  if (o.loss == CalibrationLoss::kCauchy) return new ceres::CauchyLoss(o.loss_scale_px);
-  return nullptr;
-}
-
 void CheckIds(const std::vector<BoardView>& views, const std::vector<SceneView>& ids,
               const SceneStart& start) {
   if (ids.size() != views.size()) {
@@ -117,19 +111,14 @@ SceneCalibration CalibrateScene(const std::vector<BoardView>& input,
             new ceres::AutoDiffCostFunction<SceneCornerResidual<Model>, 2, kNumIntrinsics, 6, 6>(
                 new SceneCornerResidual<Model>(views[v].corners_px.row(i).transpose(),
                                                views[v].board_mm.row(i).transpose()));
-        problem.AddResidualBlock(cost, LossOf(options), K, frames[ids[v].frame].data(),
-                                 boards[ids[v].board].data());
-      }
-    }
-    if constexpr (!std::is_same_v<Model, UnifiedModel>) {
-      if (!options.rim) return;
-      for (int k = 0; k < kRimSamples; ++k) {
-        auto* cost = new ceres::AutoDiffCostFunction<RimResidual<Model>, 1, kNumIntrinsics>(
-            new RimResidual<Model>(*options.rim, 2.0 * M_PI * k / kRimSamples));
-        problem.AddResidualBlock(cost, LossOf(options), K);
+        problem.AddResidualBlock(cost, MakeLoss(options.loss, options.loss_scale_px), K,
+                                 frames[ids[v].frame].data(), boards[ids[v].board].data());
       }
     }
   });
+  if (options.rim) {
+    AddRimResiduals(options.model, *options.rim, options.loss, options.loss_scale_px, K, &problem);
+  }
   problem.SetParameterBlockConstant(boards[0].data());  // the scene's frame
   const std::vector<int> free =
       FreeIntrinsics(options.model, options, !options.fix_skew,
@@ -178,23 +167,9 @@ SceneCalibration CalibrateScene(const std::vector<BoardView>& input,
   }
   r.rms_px = std::sqrt(sum2 / std::max(1, corners));
   r.corners_used = corners;
-  double rim2 = 0.0;
-  int rim_residuals = 0;
-  if (options.rim) {
-    VisitModel(options.model, [&](auto m) {
-      using Model = decltype(m);
-      if constexpr (!std::is_same_v<Model, UnifiedModel>) {
-        for (int k = 0; k < kRimSamples; ++k) {
-          double e = 0.0;
-          if (RimResidual<Model>(*options.rim, 2.0 * M_PI * k / kRimSamples)(K, &e)) {
-            rim2 += e * e;
-            ++rim_residuals;
-          }
-        }
-      }
-    });
-    if (rim_residuals > 0) r.rim_rms_px = std::sqrt(rim2 / rim_residuals);
-  }
+  const RimFit rim =
+      options.rim ? RimResidualsAt(options.model, *options.rim, intrinsics) : RimFit{};
+  if (rim.count > 0) r.rim_rms_px = std::sqrt(rim.sum2 / rim.count);
   r.iterations = static_cast<int>(summary.iterations.size());
   r.converged = summary.termination_type == ceres::CONVERGENCE;
   r.solver_message = summary.message;
@@ -205,9 +180,9 @@ SceneCalibration CalibrateScene(const std::vector<BoardView>& input,
     for (size_t b = 1; b < boards.size(); ++b) blocks.push_back(boards[b].data());
     const Eigen::MatrixXd covariance =
         IntrinsicsCovariance(&problem, blocks, static_cast<int>(free.size()));
-    const int dof = 2 * corners + rim_residuals - static_cast<int>(free.size()) -
+    const int dof = 2 * corners + rim.count - static_cast<int>(free.size()) -
                     6 * static_cast<int>(frames.size() + boards.size() - 1);
-    if (covariance.size() > 0 && dof > 0) r.covariance = covariance * ((sum2 + rim2) / dof);
+    if (covariance.size() > 0 && dof > 0) r.covariance = covariance * ((sum2 + rim.sum2) / dof);
   }
   return out;
 }

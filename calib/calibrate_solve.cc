@@ -35,18 +35,6 @@ std::string MirrorName(ModelId model, int k) {
   return k == 0 ? "a_mm" : "b_mm";
 }
 
-ceres::LossFunction* MakeLoss(CalibrationLoss loss, double scale_px) {
-  switch (loss) {
-    case CalibrationLoss::kHuber:
-      return new ceres::HuberLoss(scale_px);
-    case CalibrationLoss::kCauchy:
-      return new ceres::CauchyLoss(scale_px);
-    case CalibrationLoss::kSquared:
-      break;
-  }
-  return nullptr;
-}
-
 // Keeps the mirror parameters where the model is defined: b > 0, b < a for the ellipse, xi > 0.
 void BoundMirror(ModelId model, double* intrinsics, ceres::Problem* problem) {
   const double a = intrinsics[kMirror0];
@@ -67,6 +55,49 @@ void BoundMirror(ModelId model, double* intrinsics, ceres::Problem* problem) {
 }
 
 }  // namespace
+
+ceres::LossFunction* MakeLoss(CalibrationLoss loss, double scale_px) {
+  switch (loss) {
+    case CalibrationLoss::kHuber:
+      return new ceres::HuberLoss(scale_px);
+    case CalibrationLoss::kCauchy:
+      return new ceres::CauchyLoss(scale_px);
+    case CalibrationLoss::kSquared:
+      break;
+  }
+  return nullptr;
+}
+
+void AddRimResiduals(ModelId model, const RimObservation& rim, CalibrationLoss loss,
+                     double scale_px, double* K, ceres::Problem* problem) {
+  VisitModel(model, [&](auto m) {
+    using Model = decltype(m);
+    if constexpr (!std::is_same_v<Model, UnifiedModel>) {
+      for (int k = 0; k < kRimSamples; ++k) {
+        auto* cost = new ceres::AutoDiffCostFunction<RimResidual<Model>, 1, kNumIntrinsics>(
+            new RimResidual<Model>(rim, 2.0 * M_PI * k / kRimSamples));
+        problem->AddResidualBlock(cost, MakeLoss(loss, scale_px), K);
+      }
+    }
+  });
+}
+
+RimFit RimResidualsAt(ModelId model, const RimObservation& rim, const IntrinsicParams& K) {
+  RimFit fit;
+  VisitModel(model, [&](auto m) {
+    using Model = decltype(m);
+    if constexpr (!std::is_same_v<Model, UnifiedModel>) {
+      for (int k = 0; k < kRimSamples; ++k) {
+        double e = 0.0;
+        if (RimResidual<Model>(rim, 2.0 * M_PI * k / kRimSamples)(K.data(), &e)) {
+          fit.sum2 += e * e;
+          ++fit.count;
+        }
+      }
+    }
+  });
+  return fit;
+}
 
 std::string IntrinsicName(ModelId model, int k) {
   static const char* kNames[] = {"fx",         "fy",         "skew", "cx", "cy", "",  "",
@@ -135,15 +166,11 @@ StageReport SolveBoards(const std::vector<BoardView>& views, const StageSettings
                                  (*poses)[v].data());
       }
     }
-    if constexpr (!std::is_same_v<Model, UnifiedModel>) {
-      if (settings.rim == nullptr) return;
-      for (int k = 0; k < kRimSamples; ++k) {
-        auto* cost = new ceres::AutoDiffCostFunction<RimResidual<Model>, 1, kNumIntrinsics>(
-            new RimResidual<Model>(*settings.rim, 2.0 * M_PI * k / kRimSamples));
-        problem.AddResidualBlock(cost, MakeLoss(settings.loss, settings.loss_scale_px), K);
-      }
-    }
   });
+  if (settings.rim != nullptr) {
+    AddRimResiduals(settings.model, *settings.rim, settings.loss, settings.loss_scale_px, K,
+                    &problem);
+  }
   std::vector<int> held;
   for (int k = 0; k < kNumIntrinsics; ++k) {
     const auto& f = settings.free_intrinsics;

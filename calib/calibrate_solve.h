@@ -10,8 +10,9 @@
 #include "calib/calibrate.h"
 
 namespace ceres {
+class LossFunction;
 class Problem;
-}
+}  // namespace ceres
 
 namespace omnipolar {
 
@@ -44,6 +45,21 @@ struct StageReport {
 // corner imaged), see CornerResiduals.
 StageReport SolveBoards(const std::vector<BoardView>& views, const StageSettings& settings,
                         IntrinsicParams* intrinsics, std::vector<PoseParams>* poses);
+
+// Ceres' loss for `loss` leaving the quadratic at scale_px (nullptr: squared).
+ceres::LossFunction* MakeLoss(CalibrationLoss loss, double scale_px);
+
+// The rim's kRimSamples residuals (calibrate_residual.h) on the intrinsics block K, for a
+// mirror model; nothing for the unified model.
+void AddRimResiduals(ModelId model, const RimObservation& rim, CalibrationLoss loss,
+                     double scale_px, double* K, ceres::Problem* problem);
+
+// The sum of the squared rim residuals at these intrinsics and how many could be imaged.
+struct RimFit {
+  double sum2 = 0.0;
+  int count = 0;
+};
+RimFit RimResidualsAt(ModelId model, const RimObservation& rim, const IntrinsicParams& K);
 
 // The name of intrinsic k (an IntrinsicIndex) of `model` in results: fx, ..., xi / a_mm / b_mm.
 std::string IntrinsicName(ModelId model, int k);

@@ -218,22 +218,34 @@ double SigmaOf(const CalibrationResult& r, const std::string& name) {
   return std::nan("");
 }
 
-TEST(Calibrate, TheRimPinsTheMirrorThatFarBoardsLeaveOpen) {
-  // An aligned camera (Rc = I, held): with the lens free to tilt, its tilt and the principal
-  // point trade along the rim too (a 15 degree tilt was seen), so the rim is used aligned.
+// The paper's mirror and K with the lens on the axis (Rc = I) and a distortion of its size.
+HyperbolicCamera AlignedPaperCameraWithALens() {
   const HyperbolicCamera paper = testing::PaperHyperbolic();
-  const HyperbolicCamera truth(paper.mirror_params()[0], paper.mirror_params()[1], paper.K(),
-                               Eigen::Matrix3d::Identity(), paper.rim_radius(),
-                               RadTan{-0.05, 0.01, 0.001, -0.001});
-  std::mt19937_64 rng(testing::SeedFromTestName());
-  const std::vector<BoardView> views = RenderWallViews(truth, 16, &rng);
+  return HyperbolicCamera(paper.mirror_params()[0], paper.mirror_params()[1], paper.K(),
+                          Eigen::Matrix3d::Identity(), paper.rim_radius(),
+                          RadTan{-0.05, 0.01, 0.001, -0.001});
+}
+
+// Its calibration: Gaussian noise (squared loss), the lens fitted, the data sheet's a, the lens
+// held on the axis.
+CalibrationOptions AlignedLensOptions() {
   CalibrationOptions options;
   options.model = ModelId::kHyperbolic;
   options.image_width = options.image_height = 1024;
   options.loss = CalibrationLoss::kSquared;
   options.distortion = LensDistortion::kRadTan;
-  options.mirror_scale_mm = paper.mirror_params()[0];
+  options.mirror_scale_mm = testing::PaperHyperbolic().mirror_params()[0];
   options.fix_tilt = true;
+  return options;
+}
+
+TEST(Calibrate, TheRimPinsTheMirrorThatFarBoardsLeaveOpen) {
+  // An aligned camera (Rc = I, held): with the lens free to tilt, its tilt and the principal
+  // point trade along the rim too (a 15 degree tilt was seen), so the rim is used aligned.
+  const HyperbolicCamera truth = AlignedPaperCameraWithALens();
+  std::mt19937_64 rng(testing::SeedFromTestName());
+  const std::vector<BoardView> views = RenderWallViews(truth, 16, &rng);
+  CalibrationOptions options = AlignedLensOptions();
   const CalibrationResult boards_only = Calibrate(views, options);
   options.rim = RimOf(truth);
   const CalibrationResult with_rim = Calibrate(views, options);
@@ -297,20 +309,11 @@ SweptScene SweepPastBoards(const Camera& camera, int frames, std::mt19937_64* rn
 }
 
 TEST(CalibrateScene, OneRigidSceneRecoversTheCameraAndPinsWhatFreeViewsLeaveOpen) {
-  const HyperbolicCamera paper = testing::PaperHyperbolic();
-  const HyperbolicCamera truth(paper.mirror_params()[0], paper.mirror_params()[1], paper.K(),
-                               Eigen::Matrix3d::Identity(), paper.rim_radius(),
-                               RadTan{-0.05, 0.01, 0.001, -0.001});
+  const HyperbolicCamera truth = AlignedPaperCameraWithALens();
   std::mt19937_64 rng(testing::SeedFromTestName());
   const SweptScene scene = SweepPastBoards(truth, 12, &rng);
   ASSERT_GE(scene.views.size(), 30u);
-  CalibrationOptions options;
-  options.model = ModelId::kHyperbolic;
-  options.image_width = options.image_height = 1024;
-  options.loss = CalibrationLoss::kSquared;
-  options.distortion = LensDistortion::kRadTan;
-  options.mirror_scale_mm = paper.mirror_params()[0];
-  options.fix_tilt = true;
+  CalibrationOptions options = AlignedLensOptions();
   const CalibrationResult per_view = Calibrate(scene.views, options);
   // The start: the per-view camera, the scene's poses turned by ~1 degree and moved by ~10 mm.
   SceneStart start{per_view.camera, scene.frames, scene.boards};
