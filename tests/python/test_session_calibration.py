@@ -9,6 +9,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 import omnipolar as op
 
@@ -17,9 +18,28 @@ ROTATION_TOLERANCE_DEG = 0.3
 TRANSLATION_TOLERANCE_DEG = 1.0
 
 
-def test_the_session_uses_the_calibration_it_is_given(tmp_path):
-    K = np.array([[1300.0, 0.0, 511.5], [0.0, 1300.0, 511.5], [0.0, 0.0, 1.0]])
-    cam = op.HyperbolicCamera(28.1, 23.4, K, rim_radius=30.0, distortion=(-0.25, 0.08, 1e-3, -2e-3))
+K = np.array([[1300.0, 0.0, 511.5], [0.0, 1300.0, 511.5], [0.0, 0.0, 1.0]])
+LENS = (-0.25, 0.08, 1e-3, -2e-3)
+
+
+def unified_with_a_lens():
+    """The paper's camera as calibrate's default model writes it: unified, with no rim."""
+    from omnipolar import calib
+
+    unified = calib.unified_from_mirror(op.HyperbolicCamera(28.1, 23.4, K))[0]
+    return op.UnifiedCamera(unified.xi, unified.K, distortion=(-0.01, 0.0, 1e-4, -2e-4))
+
+
+@pytest.mark.parametrize(
+    "make_camera",
+    [
+        lambda: op.HyperbolicCamera(28.1, 23.4, K, rim_radius=30.0, distortion=LENS),
+        unified_with_a_lens,  # no rim: the session once picked its conics' pixels as NaN
+    ],
+    ids=["hyperbolic-with-rim", "unified-without-rim"],
+)
+def test_the_session_uses_the_calibration_it_is_given(tmp_path, make_camera):
+    cam = make_camera()
     path = tmp_path / "camera.json"
     op.save_camera(cam, path, image_size=(1024, 1024))
     out = tmp_path / "session"

@@ -95,11 +95,17 @@ def run_session(
 
 
 def conic_points(cam, shape: tuple[int, ...]) -> np.ndarray:
-    """A few pixels of frame A spread around the annulus, at mid elevation."""
+    """A few pixels of frame A spread around the annulus, at mid elevation (70 % of the rim's
+    radius; a camera without a rim, as the unified model and any record without rim_radius_mm,
+    is taken to fill the smaller side of the image)."""
     height, width = shape[:2]
     rim = cam.rim_pixels(360)
-    centre = rim.mean(axis=0)
-    radius = 0.7 * np.median(np.linalg.norm(rim - centre, axis=1))
+    if len(rim):
+        centre = rim.mean(axis=0)
+        radius = 0.7 * np.median(np.linalg.norm(rim - centre, axis=1))
+    else:
+        centre = np.asarray(cam.K)[:2, 2]
+        radius = 0.7 * 0.5 * min(width, height)
     azimuths = np.linspace(0.0, 2.0 * math.pi, CONIC_POINTS, endpoint=False) + 0.4
     points = centre + radius * np.stack([np.cos(azimuths), np.sin(azimuths)], axis=1)
     return np.clip(points, 0.0, [width - 1.0, height - 1.0])
