@@ -21,35 +21,6 @@ constexpr int kMinCorners = 6;
 // value, where real lenses and mirrors put it.
 constexpr double kExtraXiStarts[] = {0.6, 1.6, 2.4};
 
-// The view's finite rows; throws on a contract violation.
-BoardView CleanView(const BoardView& view, int index) {
-  if (view.board_mm.rows() != view.corners_px.rows()) {
-    std::ostringstream out;
-    out << "view " << index << ": board_mm has " << view.board_mm.rows()
-        << " rows but corners_px has " << view.corners_px.rows();
-    ThrowInvalid(out.str());
-  }
-  const double size = std::max(1.0, view.board_mm.leftCols<2>().cwiseAbs().maxCoeff());
-  if (view.board_mm.col(2).cwiseAbs().maxCoeff() > 1e-9 * size) {
-    std::ostringstream out;
-    out << "view " << index << ": the board must be planar with Z = 0 (mm), got |Z| up to "
-        << view.board_mm.col(2).cwiseAbs().maxCoeff();
-    ThrowInvalid(out.str());
-  }
-  BoardView clean;
-  std::vector<Eigen::Index> keep;
-  for (Eigen::Index i = 0; i < view.board_mm.rows(); ++i) {
-    if (view.board_mm.row(i).allFinite() && view.corners_px.row(i).allFinite()) keep.push_back(i);
-  }
-  clean.board_mm.resize(keep.size(), 3);
-  clean.corners_px.resize(keep.size(), 2);
-  for (size_t k = 0; k < keep.size(); ++k) {
-    clean.board_mm.row(k) = view.board_mm.row(keep[k]);
-    clean.corners_px.row(k) = view.corners_px.row(keep[k]);
-  }
-  return clean;
-}
-
 // The unified start camera: the given one (its unified equivalent with the tilt dropped), or
 // the grid search.
 UnifiedCamera StartCamera(const std::vector<BoardView>& views, const CalibrationOptions& o) {

@@ -66,20 +66,6 @@ void CheckIds(const std::vector<BoardView>& views, const std::vector<SceneView>&
   }
 }
 
-// The view's finite rows.
-BoardView Finite(const BoardView& view) {
-  std::vector<Eigen::Index> keep;
-  for (Eigen::Index i = 0; i < view.board_mm.rows(); ++i) {
-    if (view.board_mm.row(i).allFinite() && view.corners_px.row(i).allFinite()) keep.push_back(i);
-  }
-  BoardView out{RowMatrixX3d(keep.size(), 3), RowMatrixX2d(keep.size(), 2)};
-  for (size_t k = 0; k < keep.size(); ++k) {
-    out.board_mm.row(k) = view.board_mm.row(keep[k]);
-    out.corners_px.row(k) = view.corners_px.row(keep[k]);
-  }
-  return out;
-}
-
 BoardPose Compose(const BoardPose& a, const BoardPose& b) { return {a.R * b.R, a.R * b.t + a.t}; }
 
 }  // namespace
@@ -94,7 +80,8 @@ SceneCalibration CalibrateScene(const std::vector<BoardView>& input,
                  ", the calibration " + std::string(ModelName(options.model)));
   }
   std::vector<BoardView> views;
-  for (const BoardView& view : input) views.push_back(Finite(view));
+  for (size_t v = 0; v < input.size(); ++v)
+    views.push_back(CleanView(input[v], static_cast<int>(v)));
 
   IntrinsicParams intrinsics = IntrinsicsOf(start.camera);
   std::vector<PoseParams> frames, boards;

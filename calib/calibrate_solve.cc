@@ -6,9 +6,11 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <memory>
+#include <sstream>
 #include <type_traits>
 
 #include "calib/calibrate_residual.h"
+#include "geometry/check.h"
 #include "geometry/mirror_models.h"
 
 namespace omnipolar {
@@ -132,6 +134,34 @@ Eigen::MatrixXd IntrinsicsCovariance(ceres::Problem* problem, const std::vector<
   const Eigen::MatrixXd Cs = V * lambda.cwiseInverse().asDiagonal() * V.transpose();
   const Eigen::VectorXd d = norms.head(n_intrinsics).cwiseInverse();
   return d.asDiagonal() * Cs * d.asDiagonal();
+}
+
+BoardView CleanView(const BoardView& view, int index) {
+  if (view.board_mm.rows() != view.corners_px.rows()) {
+    std::ostringstream out;
+    out << "view " << index << ": board_mm has " << view.board_mm.rows()
+        << " rows but corners_px has " << view.corners_px.rows();
+    ThrowInvalid(out.str());
+  }
+  const double size = std::max(1.0, view.board_mm.leftCols<2>().cwiseAbs().maxCoeff());
+  if (view.board_mm.col(2).cwiseAbs().maxCoeff() > 1e-9 * size) {
+    std::ostringstream out;
+    out << "view " << index << ": the board must be planar with Z = 0 (mm), got |Z| up to "
+        << view.board_mm.col(2).cwiseAbs().maxCoeff();
+    ThrowInvalid(out.str());
+  }
+  BoardView clean;
+  std::vector<Eigen::Index> keep;
+  for (Eigen::Index i = 0; i < view.board_mm.rows(); ++i) {
+    if (view.board_mm.row(i).allFinite() && view.corners_px.row(i).allFinite()) keep.push_back(i);
+  }
+  clean.board_mm.resize(keep.size(), 3);
+  clean.corners_px.resize(keep.size(), 2);
+  for (size_t k = 0; k < keep.size(); ++k) {
+    clean.board_mm.row(k) = view.board_mm.row(keep[k]);
+    clean.corners_px.row(k) = view.corners_px.row(keep[k]);
+  }
+  return clean;
 }
 
 bool CornerResiduals(ModelId model, const BoardView& view, const IntrinsicParams& intrinsics,

@@ -69,6 +69,10 @@ std::string IntrinsicName(ModelId model, int k);
 Eigen::MatrixXd IntrinsicsCovariance(ceres::Problem* problem, const std::vector<double*>& blocks,
                                      int n_intrinsics);
 
+// The view's finite rows (board and pixel both); throws std::invalid_argument naming view
+// `index` when its counts differ or its board is not planar (Z = 0).
+BoardView CleanView(const BoardView& view, int index);
+
 // The residuals (px, (N, 2)) of one view; false if some corner is not imaged.
 bool CornerResiduals(ModelId model, const BoardView& view, const IntrinsicParams& intrinsics,
                      const PoseParams& pose, RowMatrixX2d* residuals);

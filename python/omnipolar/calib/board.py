@@ -93,6 +93,17 @@ class CalibrationResult:
         }
 
 
+def rim_observation(rim, rim_radius_mm) -> tuple | None:
+    """The binding's rim: (centre u, centre v, radius px, rim radius mm), or None."""
+    if (rim is None) != (rim_radius_mm is None):
+        raise ValueError(
+            "rim and rim_radius_mm go together (the circle and its size on the mirror)"
+        )
+    if rim is None:
+        return None
+    return (float(rim.center[0]), float(rim.center[1]), float(rim.radius), float(rim_radius_mm))
+
+
 def calibrate(
     object_points,
     image_points,
@@ -127,14 +138,6 @@ def calibrate(
         raise ValueError(f"image_size must be (width, height) in px, got {image_size!r}")
     w, h = (int(v) for v in image_size)
     object_points, image_points = list(object_points), list(image_points)
-    if (rim is None) != (rim_radius_mm is None):
-        raise ValueError(
-            "rim and rim_radius_mm go together (the circle and its size on the mirror)"
-        )
-    rim_observation = None
-    if rim is not None:
-        rim_observation = (float(rim.center[0]), float(rim.center[1]), float(rim.radius))
-        rim_observation += (float(rim_radius_mm),)
     raw = _calib._calibrate(
         object_points,
         image_points,
@@ -149,7 +152,7 @@ def calibrate(
         fix_xi,
         mirror_scale_mm,
         int(max_iterations),
-        rim_observation,
+        rim_observation(rim, rim_radius_mm),
     )
     return CalibrationResult(
         camera=raw["camera"],

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from omnipolar._core import calib as _calib
-from omnipolar.calib.board import CalibrationResult, calibrate
+from omnipolar.calib.board import CalibrationResult, calibrate, rim_observation
 
 # A view agrees with its image's pose when the board's predicted and own orientations differ by
 # less than this: per-view poses of small, far boards are off by up to ~5 deg (measured), and a
@@ -169,12 +169,6 @@ def calibrate_scene(
         points = np.full_like(seen, np.nan)
         points[numbering[i]] = seen
         relabelled.append(points)
-    rim = options.pop("rim", None)
-    rim_radius_mm = options.pop("rim_radius_mm", None)
-    rim_observation = None
-    if rim is not None:
-        rim_observation = (float(rim.center[0]), float(rim.center[1]), float(rim.radius))
-        rim_observation += (float(rim_radius_mm),)
     raw = _calib._calibrate_scene(
         [object_points[i] for i in used],
         relabelled,
@@ -192,7 +186,7 @@ def calibrate_scene(
         options.get("fix_xi"),
         options.get("mirror_scale_mm"),
         int(options.get("max_iterations", 200)),
-        rim_observation,
+        rim_observation(options.get("rim"), options.get("rim_radius_mm")),
     )
     poses, per_view_rms = [None] * len(object_points), [float("nan")] * len(object_points)
     for k, i in enumerate(used):
