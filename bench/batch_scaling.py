@@ -1,7 +1,7 @@
 """How `omnipolar batch` scales, in one run, on the same sweep's pairs (pairs/s):
 
     a plain serial Python loop (pair_task on each pair, in this process: OpenCV's pool on every
-      core), and the same loop on one core (OPENCV_FOR_THREADS_NUM=1, as every worker runs);
+      core), and the same loop on one core (OpenCV's pool sized to 1, as every worker runs);
     batch on a LocalCluster of 1 and of 2 worker processes;
     batch on a `dask scheduler` with 2 separately started `dask worker` processes.
 
@@ -166,6 +166,9 @@ def main() -> None:
     parser.add_argument("--serial-child", type=Path, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.serial_child:
+        from omnipolar import set_feature_threads
+
+        set_feature_threads(1)  # as OnePairPerThread does on a worker: TBB ignores the variable
         answer = serial(args.serial_child)
         print(json.dumps({"pairs": answer["pairs"], "wall_s": answer["wall_s"]}))
         return

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <exception>
 #include <numeric>
+#include <opencv2/core/utility.hpp>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
 #include <set>
@@ -208,5 +209,9 @@ Correspondences MatchFeatures(const cv::Mat& image1, const cv::Mat& image2, cons
   out.u2 = std::move(u2);
   return out;
 }
+
+void SetFeatureThreads(int threads) { cv::setNumThreads(threads > 0 ? threads : -1); }
+
+int FeatureThreads() { return cv::getNumThreads(); }
 
 }  // namespace omnipolar

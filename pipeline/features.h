@@ -84,4 +84,12 @@ struct Correspondences {
 Correspondences MatchFeatures(const cv::Mat& image1, const cv::Mat& image2, const Camera& cam1,
                               const Camera& cam2, const FeatureOptions& options = {});
 
+// The size of OpenCV's pool, which MatchFeatures uses, for the whole process. Debian's OpenCV
+// runs on TBB, which takes every core and ignores OPENCV_FOR_THREADS_NUM: a process that runs one
+// pair per core (a batch worker) must say 1 here, or each pair takes a second core from its
+// neighbour. threads <= 0 sets OpenCV's default: OPENCV_FOR_THREADS_NUM if set, else every core
+// (only this call reads the variable). Throws nothing.
+void SetFeatureThreads(int threads);
+int FeatureThreads();
+
 }  // namespace omnipolar

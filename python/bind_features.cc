@@ -145,6 +145,12 @@ void BindFeatures(nb::module_& m) {
         "(height, width) uint8 mask, 255 inside the mirror annulus: within the rim and outside "
         "the camera's own reflection (bearings within reflection_half_angle_deg of the one "
         "seen at the image of the mirror axis), each border pulled in by margin_px.");
+  m.def("set_feature_threads", &SetFeatureThreads, "threads"_a,
+        "Size OpenCV's pool, which match_features uses, for the whole process; threads <= 0 "
+        "sets OpenCV's default (OPENCV_FOR_THREADS_NUM if set, else every core). A process that "
+        "runs one pair per core, such as a batch worker, sets 1: Debian's OpenCV (TBB) ignores "
+        "OPENCV_FOR_THREADS_NUM until this call.");
+  m.def("feature_threads", &FeatureThreads, "The size of OpenCV's pool (see set_feature_threads).");
 }
 
 }  // namespace omnipolar::python

@@ -23,10 +23,12 @@ _GEOMETRY = (
     "essential_from_motion",
     "estimate_essential",
     "estimate_essential_robust",
+    "feature_threads",
     "match_features",
     "refine_motion",
     "sampson_error_px",
     "select_motion",
+    "set_feature_threads",
     "synthetic_scene",
 )
 

@@ -183,6 +183,10 @@ def test_a_cluster_batch_survives_a_killed_worker_and_matches_the_local_table(
         out, err = batch.communicate(timeout=600)
         assert batch.returncode == 0, f"{out}\n{err}"
         assert gated.wait(timeout=60) == -signal.SIGKILL
+        with Client(scheduler_file=str(address_file), timeout="60s") as client:
+            # The batch's plugin sized the surviving worker's OpenCV pool to its one thread.
+            pools = client.run(lambda: __import__("omnipolar").feature_threads())
+        assert list(pools.values()) == [1]
     finally:
         for process in reversed(processes):
             process.terminate()

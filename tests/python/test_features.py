@@ -115,6 +115,22 @@ def test_a_strided_image_gives_the_same_matches(cam, room_pair):
     np.testing.assert_array_equal(a["u2"], b["u2"])
 
 
+def test_one_feature_thread_gives_the_same_matches(cam, room_pair):
+    """A batch worker sizes OpenCV's pool to 1 (OnePairPerThread); the matches must not change."""
+    image1, image2, _, _ = room_pair
+    default = op.feature_threads()
+    pooled = match_features(image1, image2, cam, cam)
+    op.set_feature_threads(1)
+    try:
+        assert op.feature_threads() == 1
+        alone = match_features(image1, image2, cam, cam)
+    finally:
+        op.set_feature_threads(default)
+    assert op.feature_threads() == default
+    np.testing.assert_array_equal(alone["u1"], pooled["u1"])
+    np.testing.assert_array_equal(alone["u2"], pooled["u2"])
+
+
 def test_annulus_mask(cam):
     mask = annulus_mask(cam, SIDE_PX, SIDE_PX)
     assert mask.shape == (SIDE_PX, SIDE_PX) and mask.dtype == np.uint8

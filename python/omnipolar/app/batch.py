@@ -25,8 +25,9 @@ import numpy as np
 from omnipolar.app.batch_store import TABLE
 from omnipolar.app.rig_model_option import add_rig_model_argument, rig_model_from
 
-# One core per worker: OpenCV's pool would otherwise spread each worker over every core, and
-# N workers on N cores would fight for them (docs/design.md §4).
+# One core per worker thread: OpenCV's pool (sized by OnePairPerThread, as TBB ignores the
+# variable) and OpenBLAS' would otherwise spread each worker over every core, and N workers on N
+# cores would fight for them (docs/design.md §11).
 WORKER_ENV = {"OPENCV_FOR_THREADS_NUM": "1", "OMP_NUM_THREADS": "1"}
 
 
@@ -164,8 +165,9 @@ def _stream_results(client, tasks: list[dict], summary: dict):
     (its workers died too often, or a bug) is counted as lost, not written."""
     from distributed import as_completed
 
-    from omnipolar.app.batch_tasks import pair_task
+    from omnipolar.app.batch_tasks import OnePairPerThread, pair_task
 
+    client.register_plugin(OnePairPerThread())  # on every worker, and on those that join later
     run = uuid.uuid4().hex[:8]  # keys unique to this run: another client's pairs are not ours
     futures = [
         client.submit(pair_task, task, key=f"omnipolar-pair-{task['a']}-{task['b']}-{run}")

@@ -16,8 +16,25 @@ import socket
 import time
 
 import numpy as np
+from distributed.diagnostics.plugin import WorkerPlugin
 
 _CAMERAS: dict[str, object] = {}  # payload text -> camera, per worker process
+
+
+class OnePairPerThread(WorkerPlugin):
+    """Each worker thread runs one pair on one core: OpenCV's pool is sized to 1 in the worker.
+
+    Debian's OpenCV runs its pool on TBB, which takes every core and ignores
+    OPENCV_FOR_THREADS_NUM; two workers on two cores then fought over four threads and scaled
+    1.3x (docs/design.md §11). A plugin, so that workers that join the cluster later get it too.
+    """
+
+    name = "omnipolar-one-pair-per-thread"
+
+    def setup(self, worker) -> None:
+        from omnipolar import set_feature_threads
+
+        set_feature_threads(1)
 
 
 def read_frame(source) -> np.ndarray:
@@ -59,7 +76,8 @@ def pair_task(task: dict) -> dict:
     except pipeline.PairError as error:
         answer.update(status="failed", error=str(error), timings_ms={"read": read_ms})
         return answer
-    # This thread's CPU time (a worker's OpenCV pool is one thread: all of the pair's work).
+    # This thread's CPU time: all of the pair's work where OpenCV's pool is this thread alone
+    # (a batch worker, see OnePairPerThread); elsewhere the pool's other threads are not in it.
     cpu_ms = (time.thread_time() - cpu_start) * 1e3
     inliers = result.inliers
     answer.update(
