@@ -39,6 +39,40 @@ struct SceneCornerResidual {
   BoardCornerResidual<Model> corner_;
 };
 
+// The same corner in an image tied to the rig: scene -> base (W) -> the believed camera (C_f,
+// known) -> the camera (X, the correction), then imaged.
+template <typename Model>
+struct RigSceneCornerResidual {
+  RigSceneCornerResidual(const Eigen::Vector2d& corner_px, const Eigen::Vector3d& board_mm,
+                         const BoardPose& rig_camera)
+      : corner_(corner_px, board_mm), rig_camera_(rig_camera) {}
+
+  template <typename T>
+  bool operator()(const T* intrinsics, const T* correction, const T* base, const T* board,
+                  T* residual) const {
+    const Eigen::Vector3d& X = corner_.board_mm();
+    const T local[3] = {T(X.x()), T(X.y()), T(X.z())};
+    T scene[3], in_base[3], believed[3];
+    ceres::AngleAxisRotatePoint(board, local, scene);
+    for (int i = 0; i < 3; ++i) scene[i] += board[3 + i];
+    ceres::AngleAxisRotatePoint(base, scene, in_base);
+    for (int i = 0; i < 3; ++i) in_base[i] += base[3 + i];
+    for (int i = 0; i < 3; ++i) {
+      believed[i] = T(rig_camera_.t(i));
+      for (int j = 0; j < 3; ++j) believed[i] += T(rig_camera_.R(i, j)) * in_base[j];
+    }
+    return corner_.ImageOf(intrinsics, correction, believed, residual);
+  }
+
+ private:
+  BoardCornerResidual<Model> corner_;
+  BoardPose rig_camera_;
+};
+
+size_t FrameCount(const SceneStart& start) {
+  return start.rig ? start.rig->cameras.size() : start.frames.size();
+}
+
 void CheckIds(const std::vector<BoardView>& views, const std::vector<SceneView>& ids,
               const SceneStart& start) {
   if (ids.size() != views.size()) {
@@ -46,14 +80,15 @@ void CheckIds(const std::vector<BoardView>& views, const std::vector<SceneView>&
     out << "scene ids: one per view, got " << ids.size() << " for " << views.size() << " views";
     ThrowInvalid(out.str());
   }
-  std::vector<bool> frame_seen(start.frames.size()), board_seen(start.boards.size());
+  const size_t frame_count = FrameCount(start);
+  std::vector<bool> frame_seen(frame_count), board_seen(start.boards.size());
   for (size_t v = 0; v < ids.size(); ++v) {
     const SceneView& id = ids[v];
-    if (id.frame < 0 || id.frame >= static_cast<int>(start.frames.size()) || id.board < 0 ||
+    if (id.frame < 0 || id.frame >= static_cast<int>(frame_count) || id.board < 0 ||
         id.board >= static_cast<int>(start.boards.size())) {
       std::ostringstream out;
       out << "view " << v << ": frame " << id.frame << " or board " << id.board << " out of range ("
-          << start.frames.size() << " frames, " << start.boards.size() << " boards)";
+          << frame_count << " frames, " << start.boards.size() << " boards)";
       ThrowInvalid(out.str());
     }
     frame_seen[id.frame] = board_seen[id.board] = true;
@@ -85,8 +120,12 @@ SceneCalibration CalibrateScene(const std::vector<BoardView>& input,
 
   IntrinsicParams intrinsics = IntrinsicsOf(start.camera);
   std::vector<PoseParams> frames, boards;
-  for (const BoardPose& pose : start.frames) frames.push_back(PoseParamsFrom(pose));
+  if (!start.rig) {
+    for (const BoardPose& pose : start.frames) frames.push_back(PoseParamsFrom(pose));
+  }
   for (const BoardPose& pose : start.boards) boards.push_back(PoseParamsFrom(pose));
+  PoseParams correction{}, base{};  // X = I, W (with a rig)
+  if (start.rig) base = PoseParamsFrom(start.rig->base);
 
   ceres::Problem problem;
   double* K = intrinsics.data();
@@ -94,15 +133,33 @@ SceneCalibration CalibrateScene(const std::vector<BoardView>& input,
     using Model = decltype(m);
     for (size_t v = 0; v < views.size(); ++v) {
       for (Eigen::Index i = 0; i < views[v].board_mm.rows(); ++i) {
-        auto* cost =
-            new ceres::AutoDiffCostFunction<SceneCornerResidual<Model>, 2, kNumIntrinsics, 6, 6>(
-                new SceneCornerResidual<Model>(views[v].corners_px.row(i).transpose(),
-                                               views[v].board_mm.row(i).transpose()));
-        problem.AddResidualBlock(cost, MakeLoss(options.loss, options.loss_scale_px), K,
-                                 frames[ids[v].frame].data(), boards[ids[v].board].data());
+        const Eigen::Vector2d px = views[v].corners_px.row(i).transpose();
+        const Eigen::Vector3d mm = views[v].board_mm.row(i).transpose();
+        ceres::LossFunction* loss = MakeLoss(options.loss, options.loss_scale_px);
+        if (start.rig) {
+          using Residual = RigSceneCornerResidual<Model>;
+          auto* cost = new ceres::AutoDiffCostFunction<Residual, 2, kNumIntrinsics, 6, 6, 6>(
+              new Residual(px, mm, start.rig->cameras[ids[v].frame]));
+          problem.AddResidualBlock(cost, loss, K, correction.data(), base.data(),
+                                   boards[ids[v].board].data());
+        } else {
+          using Residual = SceneCornerResidual<Model>;
+          auto* cost = new ceres::AutoDiffCostFunction<Residual, 2, kNumIntrinsics, 6, 6>(
+              new Residual(px, mm));
+          problem.AddResidualBlock(cost, loss, K, frames[ids[v].frame].data(),
+                                   boards[ids[v].board].data());
+        }
       }
     }
   });
+  int pose_dof = 6 * static_cast<int>(frames.size() + boards.size() - 1);
+  if (start.rig) {
+    // X's translation along the axis is W's to take; across it only with free_offset.
+    const std::vector<int> held =
+        start.rig->free_offset ? std::vector<int>{5} : std::vector<int>{3, 4, 5};
+    problem.SetManifold(correction.data(), new ceres::SubsetManifold(6, held));
+    pose_dof += 6 + 6 - static_cast<int>(held.size());
+  }
   if (options.rim) {
     AddRimResiduals(options.model, *options.rim, options.loss, options.loss_scale_px, K, &problem);
   }
@@ -137,6 +194,13 @@ SceneCalibration CalibrateScene(const std::vector<BoardView>& input,
   r.camera = CameraFromIntrinsics(options.model, intrinsics, start.camera.rim_radius());
   r.distortion << intrinsics[kK1], intrinsics[kK2], intrinsics[kP1], intrinsics[kP2];
   for (const PoseParams& p : frames) out.frames.push_back(BoardPoseFrom(p));
+  if (start.rig) {
+    out.base = BoardPoseFrom(base);
+    out.correction = BoardPoseFrom(correction);
+    for (const BoardPose& camera : start.rig->cameras) {
+      out.frames.push_back(Compose(out.correction, Compose(camera, out.base)));
+    }
+  }
   for (const PoseParams& p : boards) out.boards.push_back(BoardPoseFrom(p));
   double sum2 = 0.0;
   int corners = 0;
@@ -164,11 +228,11 @@ SceneCalibration CalibrateScene(const std::vector<BoardView>& input,
   if (summary.IsSolutionUsable()) {
     std::vector<double*> blocks = {K};
     for (PoseParams& p : frames) blocks.push_back(p.data());
+    if (start.rig) blocks.insert(blocks.end(), {correction.data(), base.data()});
     for (size_t b = 1; b < boards.size(); ++b) blocks.push_back(boards[b].data());
     const Eigen::MatrixXd covariance =
         IntrinsicsCovariance(&problem, blocks, static_cast<int>(free.size()));
-    const int dof = 2 * corners + rim.count - static_cast<int>(free.size()) -
-                    6 * static_cast<int>(frames.size() + boards.size() - 1);
+    const int dof = 2 * corners + rim.count - static_cast<int>(free.size()) - pose_dof;
     if (covariance.size() > 0 && dof > 0) r.covariance = covariance * ((sum2 + rim.sum2) / dof);
   }
   return out;

@@ -323,7 +323,7 @@ TEST(CalibrateScene, OneRigidSceneRecoversTheCameraAndPinsWhatFreeViewsLeaveOpen
   options.rim = RimOf(truth);
   const CalibrationResult per_view = Calibrate(scene.views, options);
   // The start: the per-view camera, the scene's poses turned by ~1 degree and moved by ~10 mm.
-  SceneStart start{per_view.camera, scene.frames, scene.boards};
+  SceneStart start{per_view.camera, scene.frames, scene.boards, std::nullopt};
   for (size_t k = 0; k < start.frames.size(); ++k) {
     start.frames[k].R = testing::RotationAbout({1, 2, 3}, 0.02) * start.frames[k].R;
     start.frames[k].t += Eigen::Vector3d(10.0, -5.0, 8.0);
@@ -347,6 +347,55 @@ TEST(CalibrateScene, OneRigidSceneRecoversTheCameraAndPinsWhatFreeViewsLeaveOpen
   // at 2.5 to 4 m (measured), which the rays' fit does not feel.
 }
 
+// The sweep's images tied to a rig: C_f, the camera <- base poses the rig's readings give, and
+// a camera that sits on the rig turned and shifted from where the rig model believes it.
+TEST(CalibrateScene, TheRigsReadingsTieTheImagesAndFindTheCameraOnTheRig) {
+  const HyperbolicCamera truth = AlignedPaperCameraWithALens();
+  std::mt19937_64 rng(testing::SeedFromTestName());
+  const SweptScene scene = SweepPastBoards(truth, 12, &rng);
+  CalibrationOptions options = AlignedLensOptions();
+  options.max_iterations = 60;
+  options.rim = RimOf(truth);
+  // X: camera <- believed camera; W: base <- scene. The images' true poses are X C_f W.
+  const BoardPose X{testing::RotationAbout({1, -2, 4}, 0.005), Eigen::Vector3d(0.6, -0.4, 0.0)};
+  const BoardPose W{testing::RotationAbout({0, 0, 1}, 0.3), Eigen::Vector3d(150, -80, 40)};
+  SceneRig rig;
+  for (const BoardPose& frame : scene.frames) {
+    const Eigen::Matrix3d R = X.R.transpose() * frame.R * W.R.transpose();
+    rig.cameras.push_back({R, X.R.transpose() * (frame.t - X.t) - R * W.t});
+  }
+  rig.base = {testing::RotationAbout({1, 2, 3}, 0.02) * W.R, W.t + Eigen::Vector3d(10, -5, 8)};
+  const CalibrationResult per_view = Calibrate(scene.views, options);
+  SceneStart start{per_view.camera, {}, scene.boards, rig};
+  for (size_t b = 1; b < start.boards.size(); ++b) start.boards[b].t.x() += 10.0;
+  const SceneCalibration fit = CalibrateScene(scene.views, scene.ids, start, options);
+  const CalibrationResult& r = fit.calibration;
+  EXPECT_NEAR(r.rms_px, std::sqrt(2.0) * kNoisePx, kRmsSlack * kNoisePx);
+  ExpectWithinCovariance(r, truth);
+  ASSERT_EQ(fit.frames.size(), scene.frames.size());
+  const double turn_error = Eigen::AngleAxisd(fit.correction.R * X.R.transpose()).angle();
+  const double shift_error = (fit.correction.t - X.t).norm();
+  std::printf("the camera on the rig: turn off by %.4f deg, shift by %.3f mm\n",
+              turn_error * 180.0 / M_PI, shift_error);
+  // The turn (0.29 deg) is found to 0.03 deg. Not asserted: the shift (0.7 mm), which boards
+  // 2.5 to 4 m away hardly see (1.9 mm off here: 0.03 deg of their rays).
+  EXPECT_LT(turn_error, 0.1 * M_PI / 180.0);
+  EXPECT_EQ(fit.correction.t.z(), 0.0);  // along the axis: the base's to take
+  // The same scene with a free pose per image: the readings pin what those poses leave open.
+  SceneStart free{per_view.camera, scene.frames, start.boards, std::nullopt};
+  const CalibrationResult loose = CalibrateScene(scene.views, scene.ids, free, options).calibration;
+  for (const char* name : {"fx", "cx", "b_mm"}) {
+    std::printf("sigma %s: %.4f with a pose per image, %.4f tied to the rig\n", name,
+                SigmaOf(loose, name), SigmaOf(r, name));
+  }
+  // Measured: b 0.108 -> 0.036 mm, cx 0.160 -> 0.081 px, fx 2.07 -> 1.73 px.
+  EXPECT_LT(SigmaOf(r, "b_mm"), SigmaOf(loose, "b_mm") / 2.0);
+  EXPECT_LT(SigmaOf(r, "cx"), SigmaOf(loose, "cx") / 1.5);
+  // A rig that has fewer cameras than the views' frames is refused.
+  start.rig->cameras.pop_back();
+  EXPECT_THROW(CalibrateScene(scene.views, scene.ids, start, options), std::invalid_argument);
+}
+
 TEST(CalibrateScene, RefusesIdsThatDoNotMatch) {
   const Camera truth = testing::PaperHyperbolic();
   std::mt19937_64 rng(testing::SeedFromTestName());
@@ -355,7 +404,7 @@ TEST(CalibrateScene, RefusesIdsThatDoNotMatch) {
   options.model = ModelId::kHyperbolic;
   options.image_width = options.image_height = 1024;
   options.mirror_scale_mm = 28.1;
-  SceneStart start{truth, scene.frames, scene.boards};
+  SceneStart start{truth, scene.frames, scene.boards, std::nullopt};
   std::vector<SceneView> ids = scene.ids;
   ids.pop_back();
   EXPECT_THROW(CalibrateScene(scene.views, ids, start, options), std::invalid_argument);

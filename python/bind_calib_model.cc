@@ -182,14 +182,23 @@ void BindCalibModel(nb::module_& calib) {
          const std::string& loss, double loss_scale_px, const std::string& distortion,
          bool fix_skew, bool fix_tilt, std::optional<double> fix_xi,
          std::optional<double> mirror_scale_mm, int max_iterations,
-         std::optional<std::array<double, 4>> rim) {
+         std::optional<std::array<double, 4>> rim, std::optional<nb::sequence> rig_cameras,
+         std::optional<nb::object> rig_base, bool free_offset) {
         const CalibrationOptions options =
             OptionsFrom(model, image_size, std::nullopt, loss, loss_scale_px, distortion, fix_skew,
                         fix_tilt, fix_xi, mirror_scale_mm, max_iterations, rim);
         const std::vector<BoardView> views = ViewsFrom(object_points, image_points);
         std::vector<SceneView> ids;
         for (const auto& [frame, board] : frame_board) ids.push_back({frame, board});
-        SceneStart start{*camera, PosesFrom(frames, "frames"), PosesFrom(boards, "boards")};
+        SceneStart start{*camera, PosesFrom(frames, "frames"), PosesFrom(boards, "boards"),
+                         std::nullopt};
+        if (rig_cameras.has_value() != rig_base.has_value()) {
+          ThrowInvalid("scene: rig_cameras and rig_base come together");
+        }
+        if (rig_cameras) {
+          start.rig = SceneRig{PosesFrom(*rig_cameras, "rig_cameras"),
+                               PoseFrom(*rig_base, "rig_base"), free_offset};
+        }
         SceneCalibration result;
         {
           nb::gil_scoped_release release;
@@ -198,12 +207,17 @@ void BindCalibModel(nb::module_& calib) {
         nb::dict d = ResultDict(result.calibration);
         d["frames"] = PosesList(result.frames);
         d["boards"] = PosesList(result.boards);
+        if (start.rig) {
+          d["rig_base"] = PosesList({result.base})[0];
+          d["rig_correction"] = PosesList({result.correction})[0];
+        }
         return d;
       },
       "object_points"_a, "image_points"_a, "frame_board"_a, "camera"_a, "frames"_a, "boards"_a,
       "model"_a, "image_size"_a, "loss"_a, "loss_scale_px"_a, "distortion"_a, "fix_skew"_a,
       "fix_tilt"_a, "fix_xi"_a.none(), "mirror_scale_mm"_a.none(), "max_iterations"_a,
-      "rim"_a.none(), "Raw scene calibration; use omnipolar.calib.calibrate_scene.");
+      "rim"_a.none(), "rig_cameras"_a = nb::none(), "rig_base"_a = nb::none(),
+      "free_offset"_a = true, "Raw scene calibration; use omnipolar.calib.calibrate_scene.");
 
   calib.def(
       "unified_from_mirror",

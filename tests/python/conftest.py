@@ -14,6 +14,19 @@ def rotation(axis, angle_rad):
     return np.eye(3) + math.sin(angle_rad) * K + (1 - math.cos(angle_rad)) * K @ K
 
 
+def rim_circle(camera, radius_offset_px=0.0):
+    """The circle through the camera's rim pixels (an algebraic fit: they lie on one), as
+    calib.fit_rim gives it (.center, .radius)."""
+    from types import SimpleNamespace
+
+    u = camera.rim_pixels(360)
+    A = np.column_stack([2 * u, np.ones(len(u))])
+    x = np.linalg.lstsq(A, (u**2).sum(axis=1), rcond=None)[0]
+    return SimpleNamespace(
+        center=x[:2], radius=float(np.sqrt(x[2] + x[:2] @ x[:2])) + radius_offset_px
+    )
+
+
 def intrinsics(f, skew=0.0, aspect=1.0, c=(512.0, 510.0)):
     return np.array([[f, skew, c[0]], [0.0, f * aspect, c[1]], [0.0, 0.0, 1.0]])
 

@@ -297,6 +297,11 @@ def test_bad_arguments(tmp_path, capsys):
     assert "needs the mirror's data sheet" in capsys.readouterr().err
     assert omnipolar_main([*board, *mirror, "--rim-radius-mm", "30", "--rim-constraint"]) == 2
     assert "no mirror rim found" in capsys.readouterr().err
+    # --rig-readings needs a sweep folder; a rig model is for it alone.
+    assert omnipolar_main([*board, "--rig-readings"]) == 2
+    assert "is not a sweep folder (no sweep.json)" in capsys.readouterr().err
+    assert omnipolar_main([*board, "--rig-model", str(tmp_path / "rig.toml")]) == 2
+    assert "only --rig-readings uses a rig model" in capsys.readouterr().err
     with pytest.raises(ValueError, match="pattern_size must be"):
         _calib.detect_corners(np.zeros((64, 64), np.uint8), (6,))
     with pytest.raises(ValueError, match="mask must be"):

@@ -10,6 +10,7 @@ import pytest
 from shared_data import DATA
 
 import omnipolar as op
+from conftest import rim_circle
 from omnipolar import calib
 from omnipolar.cameras import paper_camera
 
@@ -200,19 +201,6 @@ def test_bad_input_is_a_value_error():
         calib.calibrate(obj, [np.zeros((48, 3))], model="unified", image_size=(10, 10))
     with pytest.raises(ValueError, match="loss"):
         calib.calibrate(obj, [np.zeros((48, 2))], image_size=(10, 10), loss="l1")
-
-
-def rim_circle(camera, radius_offset_px=0.0):
-    """The circle through the camera's rim pixels (an algebraic fit: they lie on one), as
-    calib.fit_rim gives it (.center, .radius)."""
-    from types import SimpleNamespace
-
-    u = camera.rim_pixels(360)
-    A = np.column_stack([2 * u, np.ones(len(u))])
-    x = np.linalg.lstsq(A, (u**2).sum(axis=1), rcond=None)[0]
-    return SimpleNamespace(
-        center=x[:2], radius=float(np.sqrt(x[2] + x[:2] @ x[:2])) + radius_offset_px
-    )
 
 
 def test_the_rim_joins_the_fit():

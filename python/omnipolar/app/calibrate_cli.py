@@ -4,6 +4,7 @@
         [--board 9x6 --square-mm 100 ...] [--distortion none|radtan] [--out DIR]
         [--mirror-scale-mm A] [--rim-radius-mm R] [--export-opencv FILE.yml]
         [--export-kalibr FILE.yaml] [--rim-mask] [--rim-constraint] [--fixed-boards]
+        [--rig-readings [--rig-model FILE.toml]]
 
 Writes DIR/camera.json, the camera record (omnipolar.camera_record: the fitted camera with its
 distortion, the image size and the fitted rim circle), which `omnipolar session`, `serve` and
@@ -32,6 +33,10 @@ room b 21.1 mm for 23.4, f 1537 px for 1300; with the rim 23.5 mm, 1297.5 px (do
 rig): each image has one camera pose and each board one pose in the scene (calib.calibrate_scene),
 and a symmetric board's corners are renumbered to agree from image to image. On the sim room's
 aligned bench it halves the rays' elevation error (0.32 -> 0.13 deg with --rim-constraint).
+--rig-readings goes further on a sweep folder: each image's pose is where the rig reported it,
+through the rig model, up to one correction of the camera on the rig, so no image's height can
+absorb an error of the elevations: 0.13 -> 0.05 deg on the same sweep, and its session's
+translation direction 0.17 -> 0.03 deg (docs/design.md §7).
 
 Also runnable as `python -m omnipolar calibrate ...`.
 """
@@ -45,6 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
+from omnipolar.app.rig_model_option import add_rig_model_argument, rig_model_from
 from omnipolar.cameras import CAMERA_MODELS, with_lens_and_rim
 
 _IMAGE_SUFFIXES = {".png", ".pgm", ".ppm", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"}
@@ -201,6 +207,30 @@ def board_points(cols: int, rows: int, square_mm: float) -> np.ndarray:
 _RIM_MASK_GROWTH = 0.0
 
 
+def _sweep_views(source: str, rig_model_path):
+    """(names, grey images, {image: the camera's pose in the rig's base}) of a sweep folder, in
+    pose order: each image's reported rig position through the rig model (--rig-model, or the
+    one the sweep was taken with)."""
+    from PIL import Image
+
+    from omnipolar.app.sweep_files import read_sweep
+
+    folder = Path(source)
+    if not (folder / "sweep.json").is_file():
+        raise ValueError(f"--rig-readings: {source} is not a sweep folder (no sweep.json)")
+    sweep = read_sweep(folder)
+    model = rig_model_from(rig_model_path) or sweep.rig_model
+    names, images, poses = [], [], {}
+    for k, (index, frame) in enumerate(sorted(sweep.frames().items())):
+        with Image.open(frame.png) as image:
+            images.append(_grey(np.asarray(image)))
+        names.append(f"pose {index}")
+        poses[k] = model.camera_pose(frame.position)
+    if not images:
+        raise ValueError(f"--rig-readings: the sweep {source} has no frame yet")
+    return names, images, poses
+
+
 def rim_disc_mask(shape, center, radius: float) -> np.ndarray:
     """(H, W) uint8, 255 within `radius` px of `center` (u, v)."""
     v, u = np.mgrid[0 : shape[0], 0 : shape[1]]
@@ -216,7 +246,13 @@ def run(args) -> int:
     from omnipolar.calib.report import write_report
     from omnipolar.camera_record import save_camera
 
-    names, images = read_views(args.source)
+    rig_poses = None
+    if args.rig_model is not None and not args.rig_readings:
+        raise ValueError("--rig-model: only --rig-readings uses a rig model")
+    if args.rig_readings:
+        names, images, rig_poses = _sweep_views(args.source, args.rig_model)
+    else:
+        names, images = read_views(args.source)
     specs = board_specs(args.board, args.square_mm)
     if args.rim_radius_mm is not None and args.model == "unified":
         raise ValueError("--rim-radius-mm: the unified model has no mirror rim")
@@ -267,9 +303,9 @@ def run(args) -> int:
 
     height, width = images[0].shape
     fit, scene = calib.calibrate, {}
-    if args.fixed_boards:  # one pose per image and one per board (docs/design.md §7)
+    if args.fixed_boards or args.rig_readings:  # one pose per board (docs/design.md §7)
         fit = calib.calibrate_scene
-        scene = {"frames": view_frames, "boards": view_boards}
+        scene = {"frames": view_frames, "boards": view_boards, "rig_poses": rig_poses}
     result = fit(
         objects,
         image_points,
@@ -333,6 +369,13 @@ def run(args) -> int:
             f"{rim.radius:.2f} px"
             + (f"; the fit images it to {result.rim_rms_px:.3f} px" if args.rim_constraint else "")
         )
+    if result.rig_correction is not None:
+        turn = np.degrees(np.arccos(np.clip((np.trace(result.rig_correction[0]) - 1) / 2, -1, 1)))
+        shift = np.asarray(result.rig_correction[1])
+        print(
+            f"  the camera on the rig, against the rig model: turned {turn:.3f} deg, viewpoint "
+            f"off by ({shift[0]:+.2f}, {shift[1]:+.2f}) mm across the mirror axis"
+        )
     print(f"  camera: {camera_path}")
     print(f"  report: {html_path}")
     return 0
@@ -389,6 +432,15 @@ def register(subparsers) -> None:
         "one pose per image and one per board, not one per view; pins the principal point "
         "and the rays' elevations that free views leave open",
     )
+    p.add_argument(
+        "--rig-readings",
+        action="store_true",
+        help="FOLDER is a sweep (omnipolar sweep): tie each image to the rig's reported "
+        "position through the rig model, so the images' poses are the rig's, up to one "
+        "correction of the camera on the rig (implies --fixed-boards; pins the rays' "
+        "elevations that a free pose per image lets its height absorb)",
+    )
+    add_rig_model_argument(p)
     p.add_argument(
         "--rim-constraint",
         action="store_true",

@@ -48,6 +48,8 @@ class CalibrationResult:
     solver_message: str
     image_size: tuple
     rim_rms_px: float = math.nan  # with `rim`: the imaged rim's RMS distance from its circle
+    # calibrate_scene with rig_poses: (R, t) of the camera <- the rig's believed camera
+    rig_correction: tuple | None = None
 
     def record(self, rim=None) -> CameraRecord:
         """The camera record of the fitted camera, with the image size and (when given) the
@@ -90,6 +92,12 @@ class CalibrationResult:
             "converged": self.converged,
             "solver_message": self.solver_message,
             "rim_rms_px": num(self.rim_rms_px),
+            "rig_correction": None
+            if self.rig_correction is None
+            else {
+                "R": np.asarray(self.rig_correction[0]).tolist(),
+                "t_mm": np.asarray(self.rig_correction[1]).tolist(),
+            },
         }
 
 

@@ -59,6 +59,19 @@ def _inverse(a):
     return a[0].T, -a[0].T @ a[1]
 
 
+def _as_pose(pose, frame):
+    R, t = np.asarray(pose[0], float), np.asarray(pose[1], float)
+    if (
+        R.shape != (3, 3)
+        or t.shape != (3,)
+        or not (np.all(np.isfinite(R)) and np.all(np.isfinite(t)))
+    ):
+        raise ValueError(f"rig_poses[{frame}]: need a finite (R (3, 3), F (3,)), got {pose!r}")
+    if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+        raise ValueError(f"rig_poses[{frame}]: R is not a rotation")
+    return R, t
+
+
 def _angle_deg(Ra, Rb) -> float:
     return float(np.degrees(np.arccos(np.clip((np.trace(Ra.T @ Rb) - 1.0) / 2.0, -1.0, 1.0))))
 
@@ -125,6 +138,13 @@ def scene_start(object_points, poses, frames, boards, per_view_rms=None):
     return frame_poses, board_poses, numbering, reference
 
 
+def _mean_pose(poses):
+    """The rotation nearest the mean of the rotations (SVD) and the mean translation."""
+    U, _, Vt = np.linalg.svd(sum(R for R, _ in poses))
+    R = U @ np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))]) @ Vt
+    return R, np.mean([t for _, t in poses], axis=0)
+
+
 def calibrate_scene(
     object_points,
     image_points,
@@ -132,13 +152,21 @@ def calibrate_scene(
     boards,
     model: str = "unified",
     image_size=None,
+    rig_poses=None,
+    rig_free_offset: bool = True,
     **options,
 ) -> CalibrationResult:
     """Calibrates `model` from views of boards fixed in one scene: frames[i] is the image view
     i is from, boards[i] the board it shows (ints). Takes calibrate's options (loss, distortion,
     fix_skew, fix_tilt, fix_xi, mirror_scale_mm, max_iterations, rim, rim_radius_mm). The
     result's poses are each view's camera <- board pose for its corners as given (renumbered or
-    not); views left out are in `rejected`."""
+    not); views left out are in `rejected`.
+
+    rig_poses ties the images to a rig: {frame: (R, F)}, the camera's pose in the rig's base
+    (X_base = R X_camera + F, mm: RigModel.camera_pose of the frame's reading) for every frame.
+    Then only the scene's pose in the base and a correction of the camera on the rig (its
+    turn, and with rig_free_offset its viewpoint across the mirror axis) are fitted, not a pose
+    per image (calib/calibrate_scene.h); the correction is the result's rig_correction."""
     object_points, image_points = list(object_points), list(image_points)
     frames, boards = [int(f) for f in frames], [int(b) for b in boards]
     if not len(frames) == len(boards) == len(object_points):
@@ -163,6 +191,16 @@ def calibrate_scene(
     frame_index = {f: k for k, f in enumerate(sorted({frames[i] for i in used}))}
     board_order = [reference] + sorted({boards[i] for i in used} - {reference})
     board_index = {b: k for k, b in enumerate(board_order)}
+    rig = {}
+    if rig_poses is not None:
+        missing = sorted(set(frame_index) - set(rig_poses))
+        if missing:
+            raise ValueError(f"rig_poses: no rig pose for frames {missing}")
+        # C_f (camera <- base) per image; W's start: the mean over images of C_f^-1 F_f.
+        cameras = [_inverse(_as_pose(rig_poses[f], f)) for f in sorted(frame_index)]
+        starts = [frame_poses[f] for f in sorted(frame_index)]
+        base = _mean_pose([_compose(_inverse(c), f) for c, f in zip(cameras, starts)])
+        rig = {"rig_cameras": cameras, "rig_base": base, "free_offset": bool(rig_free_offset)}
     relabelled = []
     for i in used:
         seen = np.asarray(image_points[i], float)
@@ -187,6 +225,7 @@ def calibrate_scene(
         options.get("mirror_scale_mm"),
         int(options.get("max_iterations", 200)),
         rim_observation(options.get("rim"), options.get("rim_radius_mm")),
+        **rig,
     )
     poses, per_view_rms = [None] * len(object_points), [float("nan")] * len(object_points)
     for k, i in enumerate(used):
@@ -210,4 +249,5 @@ def calibrate_scene(
         solver_message=raw["solver_message"],
         image_size=tuple(int(v) for v in image_size),
         rim_rms_px=raw["rim_rms_px"],
+        rig_correction=raw.get("rig_correction"),
     )
