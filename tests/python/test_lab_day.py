@@ -3,17 +3,14 @@ docs/design.md §7): real `python -m omnipolar` processes on a sim whose camera 
 mirror's focus (0.8, -0.6, 1.5 mm; 0.5, -0.3 deg) behind a lens no one has calibrated
 (k1..p2 = -0.05, 0.01, 0.001, -0.001).
 
-1. `align --fit-distortion --once --json` rounds: each estimates the misplacement and the lens
-   from one frame; the test applies each correction to the sim (subtracts the estimate from the
-   URI's offset and tilt), until align says aligned. The last round's --save-camera is the
-   camera the lab now knows (the nominal mirror and K, the lens it fitted).
-2. `session` with the aligned camera and with the paper's camera, on the same bench.
-
-Not here: a checkerboard calibration (`sweep` + `calibrate --distortion radtan`) of the aligned
-camera. From the sim room's boards seen by an upright camera on the rail and turntable it is
-ill-conditioned (focal length, mirror b and k1, k2 trade within the few elevations the boards
-cover: f 1548 px for 1300, b 21.1 mm for 23.4) and its session is worse than the paper's
-camera (0.035 deg, 0.51 deg), so the day takes the lens from the alignment (docs/design.md §7).
+1. `align --fit-distortion --once --json` rounds: each estimates the misplacement from one
+   frame; the test applies each correction to the sim (subtracts the estimate from the URI's
+   offset and tilt), until align says aligned.
+2. `sweep`: the rig moves the camera past the sim room's boards (3 rail positions x 6 turns).
+3. `calibrate --distortion radtan --rim-constraint --rig-readings`: the sweep's boards, the
+   mirror's rim and the rig's readings; camera.json is the camera the lab now knows.
+4. `session --calibration camera.json --rig-model`, and the same session with the paper's
+   camera, on the same bench.
 
 The software believes only what it measured: the true lens is in the sim's URI and nowhere
 else. The sessions' URIs name the true camera (camera=the paper's record, with the residual
@@ -43,15 +40,21 @@ OFFSET_TOLERANCE_MM = 0.1
 TILT_TOLERANCE_DEG = 0.05
 # An estimate is within this many of its own sigmas of the truth, or within the tolerance.
 SIGMAS = 4.0
-# The issue's bounds for the day's session against the rig's motion.
+# The sweep past the room's boards: the rail's 3 positions and the turntable's 6 (mm, deg).
+SWEEP = ["--rail", "0:400:200", "--turntable", "0:300:60"]
+# The room's boards the calibration looks for (calib.sim_target("room"): the four an upright
+# camera on the rig images whole), largest first, and the mirror's data sheet.
+BOARDS = ["9x6", "100", "8x6", "100", "7x7", "150", "6x4", "120"]
+MIRROR = ["--model", "hyperbolic", "--mirror-scale-mm", "28.1", "--rim-radius-mm", "30"]
+# The day's session against the rig's motion.
 ROTATION_BOUND_DEG = 0.05
 TRANSLATION_BOUND_DEG = 0.2
 # "Measurably worse": each session captures its own frames (the sim's sensor noise differs from
 # run to run), so the paper's camera must be worse by more than a session's own 1-sigma. That
-# holds for the rotation (measured over 10 runs: 0.013-0.016 deg against 0.0016-0.0039, sigma
-# 0.004). The translation direction is worse too (0.11-0.18 deg against 0.01-0.05) but only by
-# ~1.7 of its sigma (0.06): one session cannot always tell them apart, so only the sign of that
-# difference is asserted.
+# holds for the rotation (measured: the paper's 0.013-0.016 deg over 10 runs, the calibrated
+# camera's 0.002-0.006 over 5, sigma 0.004). The translation direction is worse too (0.11-0.18
+# deg against 0.027-0.049) but by ~1.5 of its sigma (0.06), so only the sign of that difference
+# is asserted (the runs' spread, ~0.02 deg, is a third of the gap).
 MEASURABLY_SIGMAS = 1.0
 WAIT_S = 300  # a bound for one command on a loaded machine; nothing is timed
 
@@ -100,7 +103,6 @@ def session(out, camera_uri: str, calibration, rig_model) -> dict:
 def test_a_labs_day_aligns_calibrates_and_measures_the_rigs_motion(tmp_path):
     truth = tmp_path / "paper.json"  # the true camera, for the sim only
     op.save_camera(paper_camera(), truth, image_size=(1024, 1024))
-    aligned_camera = tmp_path / "aligned.json"
     rig_model = tmp_path / "rig.toml"  # the bench's model: the default bench, the sim's too
     rig_model.write_text(DEFAULT_RIG_MODEL)
 
@@ -109,17 +111,9 @@ def test_a_labs_day_aligns_calibrates_and_measures_the_rigs_motion(tmp_path):
     print()
     for round_ in range(1, MAX_ROUNDS + 1):
         answer = json.loads(
-            omnipolar(
-                "align",
-                "--camera",
-                bench(offset, tilt),
-                "--once",
-                "--json",
-                "--fit-distortion",
-                "--save-camera",
-                str(aligned_camera),
-            )
-        )
+            omnipolar("align", "--camera", bench(offset, tilt), "--once", "--json",
+                      "--fit-distortion")
+        )  # fmt: skip
         est_offset, est_tilt = np.array(answer["offset_mm"]), np.array(answer["tilt_deg"])
         print(
             f"align round {round_}: offset ({numbers(est_offset)}) mm, true ({numbers(offset)}); "
@@ -132,8 +126,6 @@ def test_a_labs_day_aligns_calibrates_and_measures_the_rigs_motion(tmp_path):
         tilt_bound = np.maximum(SIGMAS * np.array(answer["sigma_tilt_deg"]), TILT_TOLERANCE_DEG)
         assert np.all(np.abs(est_offset - offset) <= offset_bound), (est_offset, offset)
         assert np.all(np.abs(est_tilt - tilt) <= tilt_bound), (est_tilt, tilt)
-        lens_error = np.abs(np.array(answer["distortion"]) - TRUE_LENS)
-        assert np.all(lens_error <= SIGMAS * np.array(answer["sigma_distortion"])), answer
         if answer["aligned"]:
             break
         # The correction, to the URI's 6 decimals: the bench is then exactly what is tracked.
@@ -143,9 +135,26 @@ def test_a_labs_day_aligns_calibrates_and_measures_the_rigs_motion(tmp_path):
     assert np.all(np.abs(offset) <= OFFSET_TOLERANCE_MM), offset
     assert np.all(np.abs(tilt) <= TILT_TOLERANCE_DEG), tilt
 
-    # The premise of the sessions: with the aligned camera believed (and passed to the sim),
+    # 2. The rig moves the camera past the room's boards.
+    sweep = tmp_path / "sweep"
+    omnipolar("sweep", "--out", str(sweep), *SWEEP, "--camera", bench(offset, tilt),
+              "--rig-model", str(rig_model), "--quiet")  # fmt: skip
+    # 3. The calibration: the boards, the rim and the rig's readings.
+    calibration = tmp_path / "calibration"
+    boards = [
+        a for b, s in zip(BOARDS[::2], BOARDS[1::2]) for a in ("--board", b, "--square-mm", s)
+    ]
+    print(
+        omnipolar("calibrate", str(sweep), *boards, *MIRROR, "--distortion", "radtan",
+                  "--rim-constraint", "--rig-readings", "--out", str(calibration), "--quiet")
+    )  # fmt: skip
+    report = json.loads((calibration / "report.json").read_text())["calibration"]
+    assert report["rig_correction"] is not None and report["rms_px"] < 0.5, report["rms_px"]
+    calibrated = calibration / "camera.json"
+
+    # The premise of the sessions: with the calibrated camera believed (and passed to the sim),
     # the sim still renders the true bench.
-    believed = op.load_camera(aligned_camera)
+    believed = op.load_camera(calibrated)
     with capture.open(bench(offset, tilt, truth), camera=believed, trigger="software") as device:
         device.trigger()
         meta = device.frame_meta(device.next_frame(timeout_ms=WAIT_S * 1000).sequence)
@@ -153,12 +162,9 @@ def test_a_labs_day_aligns_calibrates_and_measures_the_rigs_motion(tmp_path):
     assert np.allclose(meta["offset_mm"], offset, rtol=0, atol=1e-9), meta["offset_mm"]
     assert np.allclose(meta["tilt_deg"], tilt, rtol=0, atol=1e-9), meta["tilt_deg"]
 
-    # 2. The same session with each camera the lab could believe.
+    # 4. The same session with each camera the lab could believe.
     sessions = {}
-    for name, camera in (
-        ("aligned camera", aligned_camera),
-        ("paper's camera", truth),
-    ):
+    for name, camera in (("calibrated camera", calibrated), ("paper's camera", truth)):
         out = tmp_path / name.replace(" ", "_")
         report = session(out, bench(offset, tilt, truth), camera, rig_model)
         sessions[name] = report
@@ -168,8 +174,10 @@ def test_a_labs_day_aligns_calibrates_and_measures_the_rigs_motion(tmp_path):
             f"{report['translation_error_deg']:.4f} deg (sigma "
             f"{report['sigma_translation_deg']:.4f}), {report['inliers']} inliers"
         )
-    best, paper = sessions["aligned camera"], sessions["paper's camera"]
-    assert best["camera"] == json.loads(aligned_camera.read_text())  # E used that camera
+    best, paper = sessions["calibrated camera"], sessions["paper's camera"]
+    # E used that camera (the record's rim circle, found in the sweep's images, is not E's).
+    record = json.loads(calibrated.read_text())
+    assert best["camera"] == {**record, "rim_circle_px": None}, best["camera"]
     assert best["rotation_error_deg"] <= ROTATION_BOUND_DEG, best["rotation_error_deg"]
     assert best["translation_error_deg"] <= TRANSLATION_BOUND_DEG, best["translation_error_deg"]
     margin = MEASURABLY_SIGMAS * max(best["sigma_rotation_deg"], paper["sigma_rotation_deg"])
