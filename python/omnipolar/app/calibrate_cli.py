@@ -370,11 +370,12 @@ def run(args) -> int:
             + (f"; the fit images it to {result.rim_rms_px:.3f} px" if args.rim_constraint else "")
         )
     if result.rig_correction is not None:
-        turn = np.degrees(np.arccos(np.clip((np.trace(result.rig_correction[0]) - 1) / 2, -1, 1)))
-        shift = np.asarray(result.rig_correction[1])
+        R, t = (np.asarray(v) for v in result.rig_correction)
+        turn = np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1)))
+        shift = -R.T @ t  # the viewpoint in the believed camera's frame
         print(
             f"  the camera on the rig, against the rig model: turned {turn:.3f} deg, viewpoint "
-            f"off by ({shift[0]:+.2f}, {shift[1]:+.2f}) mm across the mirror axis"
+            f"at ({shift[0]:+.2f}, {shift[1]:+.2f}, {shift[2]:+.2f}) mm in the believed camera"
         )
     print(f"  camera: {camera_path}")
     print(f"  report: {html_path}")
