@@ -14,6 +14,7 @@ from omnipolar import calib
 from omnipolar.app.calibrate_cli import board_points
 from omnipolar.app.lab import DEFAULT_RIG_MODEL
 from omnipolar.cameras import paper_camera
+from omnipolar.metrics import rotation_error_deg
 from omnipolar.rig.model import RigModel
 
 NOISE_PX = 0.2
@@ -96,17 +97,22 @@ def elevation_errors_deg(camera) -> np.ndarray:
     return np.abs(elevation[0] - elevation[1])
 
 
+def believed_rig_poses(poses) -> dict:
+    """{frame: the camera's pose in the base} where the default rig model puts each pose."""
+    believed = RigModel.from_toml(DEFAULT_RIG_MODEL)
+    return {
+        f: believed.camera_pose({"rail_mm": rail, "turntable_deg": turn})
+        for f, (rail, turn) in enumerate(poses)
+    }
+
+
 def test_the_rigs_readings_tie_the_images_and_find_the_camera_turned_on_the_rig():
     """A camera turned 0.5 deg on a rig whose model believes it upright: tied to the rig's
     readings, the fit finds the turn, and its rays beat those of a free pose per image."""
     turned = rotation([1.0, -2.0, 0.5], np.radians(0.5))
     poses = [(rail, turn) for rail in (0, 200, 400) for turn in range(0, 360, 60)]
     objects, pixels, frames, boards, _ = sweep(np.random.default_rng(3), poses, turned)
-    believed = RigModel.from_toml(DEFAULT_RIG_MODEL)
-    rig_poses = {
-        f: believed.camera_pose({"rail_mm": rail, "turntable_deg": turn})
-        for f, (rail, turn) in enumerate(poses)
-    }
+    rig_poses = believed_rig_poses(poses)
     options = dict(
         model="hyperbolic", image_size=(1024, 1024), distortion="radtan", mirror_scale_mm=28.1,
         fix_tilt=True, rim=rim_circle(TRUTH), rim_radius_mm=30.0, max_iterations=60,
@@ -115,7 +121,7 @@ def test_the_rigs_readings_tie_the_images_and_find_the_camera_turned_on_the_rig(
     free = calib.calibrate_scene(objects, pixels, frames, boards, **options)
     assert tied.rms_px < 2 * NOISE_PX, tied.rms_px
     R, t = tied.rig_correction
-    turn_error_deg = np.degrees(np.arccos(np.clip((np.trace(R @ turned.T) - 1) / 2, -1, 1)))
+    turn_error_deg = rotation_error_deg(R, turned)
     errors = {name: elevation_errors_deg(r.camera) for name, r in (("tied", tied), ("free", free))}
     for name, e in errors.items():
         print(f"\n{name}: elevations {np.sqrt(np.mean(e**2)):.4f} deg RMS, {e.max():.4f} max")
@@ -130,11 +136,7 @@ def test_the_rigs_readings_tie_the_images_and_find_the_camera_turned_on_the_rig(
 
 def test_rig_poses_must_cover_every_frame_and_be_poses():
     objects, pixels, frames, boards, _ = sweep(np.random.default_rng(1))
-    believed = RigModel.from_toml(DEFAULT_RIG_MODEL)
-    rig_poses = {
-        f: believed.camera_pose({"rail_mm": rail, "turntable_deg": turn})
-        for f, (rail, turn) in enumerate(POSES)
-    }
+    rig_poses = believed_rig_poses(POSES)
     options = dict(model="hyperbolic", image_size=(1024, 1024), mirror_scale_mm=28.1)
     with pytest.raises(ValueError, match=r"no rig pose for frames \[5\]"):
         calib.calibrate_scene(

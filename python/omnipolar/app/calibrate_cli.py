@@ -52,6 +52,7 @@ import numpy as np
 
 from omnipolar.app.rig_model_option import add_rig_model_argument, rig_model_from
 from omnipolar.cameras import CAMERA_MODELS, with_lens_and_rim
+from omnipolar.metrics import rotation_error_deg
 
 _IMAGE_SUFFIXES = {".png", ".pgm", ".ppm", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"}
 
@@ -371,7 +372,7 @@ def run(args) -> int:
         )
     if result.rig_correction is not None:
         R, t = (np.asarray(v) for v in result.rig_correction)
-        turn = np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1)))
+        turn = rotation_error_deg(R, np.eye(3))
         shift = -R.T @ t  # the viewpoint in the believed camera's frame
         print(
             f"  the camera on the rig, against the rig model: turned {turn:.3f} deg, viewpoint "
