@@ -24,10 +24,6 @@ VMR = DATA / "ocamcalib_vmr"
 MEI = DATA / "mei_paracatadioptric"
 GSOC = DATA / "opencv_omnidir_gsoc" / "omnidir_images"
 
-needs_data = pytest.mark.skipif(
-    not VMR.is_dir() or not MEI.is_dir(), reason=f"real sets not in {DATA}"
-)
-
 # OpenCV's cv2.omnidir.calibrate on the set's reference corners, unified model without
 # distortion, gives 0.36 px (ocamcalib_vmr/SOURCE.md); our corners and fit measured 0.364 px.
 # 0.45 px allows the JPEG noise of other corner detections and still fails a wrong board order.
@@ -80,7 +76,6 @@ def vmr_run(tmp_path_factory):
     return code, out
 
 
-@needs_data
 def test_report_files_exist_and_are_not_trivial(vmr_run):
     code, out = vmr_run
     assert code == 0
@@ -108,7 +103,6 @@ def test_report_files_exist_and_are_not_trivial(vmr_run):
     assert K[0, 1] == 0.0
 
 
-@needs_data
 def test_report_numbers_are_the_calibration_result(vmr_run):
     """report.json equals a calibration run here on the same detected corners."""
     _, out = vmr_run
@@ -134,7 +128,6 @@ def test_report_numbers_are_the_calibration_result(vmr_run):
         assert np.sqrt(np.mean(np.sum(r**2, axis=1))) == pytest.approx(rms, abs=1e-9)
 
 
-@needs_data
 def test_vmr_corners_agree_with_the_reference():
     refs = reference_corners(VMR / "derived_corners_VMRImagePts.txt")
     for name, (ref_px, _) in sorted(refs.items()):
@@ -147,7 +140,6 @@ def test_vmr_corners_agree_with_the_reference():
         assert np.all(nearest < 2.0), (name, nearest.max())
 
 
-@needs_data
 def test_mei_our_corners_calibrate_better_than_the_reference_corners():
     """On the Mei set the reference corners are 'only moderately accurate' (SOURCE.md) and some
     sit visibly off the corners: ours, all 10 views found, give a lower unified RMS (measured
@@ -175,7 +167,6 @@ def test_mei_our_corners_calibrate_better_than_the_reference_corners():
 GSOC_RADTAN_RMS_BOUND_PX = 0.5
 
 
-@pytest.mark.skipif(not GSOC.is_dir(), reason=f"no {GSOC}")
 def test_gsoc_with_lens_distortion(tmp_path):
     # The JPEGs' board has 6x9 inner corners (not the 7x10 of omni_calib_data.xml's views).
     folder = tmp_path / "gsoc"
@@ -212,7 +203,6 @@ def test_gsoc_with_lens_distortion(tmp_path):
         assert np.sqrt(np.mean(np.sum(r**2, axis=1))) == pytest.approx(v["rms_px"], abs=1e-9)
 
 
-@needs_data
 def test_replay_of_a_recording_folder_reads_the_same_views(tmp_path):
     """replay:// (the capture backend) and the Pillow folder reader give the same pixels, and
     the command calibrates from a replay, the board searched within the rim."""
@@ -310,7 +300,6 @@ def test_bad_arguments(tmp_path, capsys):
         )
 
 
-@needs_data
 def test_report_refuses_corners_that_do_not_match_the_result(tmp_path):
     """The report recomputes the residuals from the camera and poses; a view whose pixels are
     not the ones calibrated is caught rather than drawn."""

@@ -32,18 +32,9 @@ print(json.dumps(out))
 """
 
 
-def _skip_reason():
-    if sys.platform != "linux" or os.geteuid() != 0:
-        return "needs root on Linux to make a network namespace"
-    if shutil.which("ip") is None:
-        return "needs iproute2's ip"
-    if FAKE_CAMERA is None:
-        return "needs arv-fake-gv-camera-0.8 (Debian aravis-tools)"
-    from omnipolar import capture
-
-    if "aravis" not in [scheme for scheme, _ in capture.backends()]:
-        return "this build has no aravis backend"
-    return None
+# Only a machine where no network namespace can be made skips. The set-up installs the fake
+# camera and iproute2, and the build always has the aravis backend: their absence is a failure.
+NO_NAMESPACE = sys.platform != "linux" or os.geteuid() != 0
 
 
 @pytest.fixture
@@ -57,8 +48,12 @@ def namespace():
         subprocess.run(["ip", "netns", "delete", name], check=False)
 
 
-@pytest.mark.skipif(_skip_reason() is not None, reason=_skip_reason() or "")
+@pytest.mark.skipif(NO_NAMESPACE, reason="needs root on Linux to make a network namespace")
 def test_frames_from_aravis_fake_camera_through_python(namespace):
+    from omnipolar import capture
+
+    assert FAKE_CAMERA, "arv-fake-gv-camera-0.8 is missing (Debian aravis-tools, the set-up's)"
+    assert "aravis" in [scheme for scheme, _ in capture.backends()], "no aravis backend built"
     server = subprocess.Popen(
         ["ip", "netns", "exec", namespace, FAKE_CAMERA, "-i", "127.0.0.1"],
         stdout=subprocess.DEVNULL,

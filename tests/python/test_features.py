@@ -198,7 +198,6 @@ def kit_camera():
     return op.HyperbolicCamera(a=28.1, b=23.4, K=K, rim_radius=30.0)
 
 
-@pytest.mark.skipif(not KIT_DIR.is_dir(), reason="shared data not present")
 def test_real_stereo_pair_gives_plentiful_matches_inside_the_annulus():
     import cv2
 

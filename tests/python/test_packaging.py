@@ -6,16 +6,14 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 REPO = Path(__file__).resolve().parents[2]
 BUILD = REPO / "build" / "wheel"
 
 
-@pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake is not installed")
 def test_find_package_from_an_outside_project(tmp_path):
-    if not (BUILD / "cmake_install.cmake").exists():
-        pytest.skip(f"no build folder at {BUILD}: run scripts/setup.sh first")
+    # The set-up installs cmake and leaves the wheel's build folder: either missing is a failure.
+    assert shutil.which("cmake"), "cmake is not installed: scripts/setup.sh installs it"
+    assert (BUILD / "cmake_install.cmake").exists(), f"no build at {BUILD}: run scripts/setup.sh"
     prefix = tmp_path / "prefix"
     subprocess.run(
         ["cmake", "--install", str(BUILD), "--component", "dev", "--prefix", str(prefix)],

@@ -114,8 +114,7 @@ SETS = {
 
 def grey(path):
     image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-    if image is None:
-        pytest.skip(f"real data missing: {path}")
+    assert image is not None, f"cannot read the real image {path}"
     return image
 
 
