@@ -27,7 +27,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from omnipolar.app.batch import TABLE, WORKER_ENV, batch_tasks, run_batch
+from omnipolar.app.batch import DEFAULT_OPTIONS, TABLE, WORKER_ENV, batch_tasks, run_batch
 from omnipolar.app.batch_pairs import select_pairs
 from omnipolar.app.batch_tasks import pair_task
 from omnipolar.app.sweep import run_sweep
@@ -41,7 +41,7 @@ OVERHEAD_TASKS = 400
 def sweep_tasks(folder: Path) -> list[dict]:
     sweep = read_sweep(folder)
     pairs = select_pairs(sweep.frames(), "neighbours", None, sweep.rig_model)
-    return batch_tasks(sweep, pairs, {})
+    return batch_tasks(sweep, pairs, DEFAULT_OPTIONS)  # the options run_batch uses
 
 
 def serial(folder: Path) -> dict:

@@ -11,13 +11,15 @@
 // for a pair end to end. bench/features_pair.py compares both with OpenCV's own Python pipeline.
 //
 // Speed: the detectors dominate (their scale spaces cost per pixel of the whole image, not per
-// feature), so by default they run on the image reduced 2 x 2 (`downscale`; full resolution costs
-// 5x the time for 3x the matches at the same accuracy) and the matches' pixels are mapped back to
-// full resolution. The matcher is brute force over the full distance matrix: FLANN (LSH for AKAZE's
-// bits, kd-trees for SIFT) was 5x slower for AKAZE at these sizes and, for SIFT, no faster than the
-// exact byte kernel (and approximate). OpenCV's pool parallelises AKAZE well (26 ms an image on two
-// threads against 50 on one), so the images run one after the other by default: a second thread for
-// the second image (parallel_images) measured no faster, as both cores are already busy.
+// feature), so by default they run on the image reduced 2 x 2 (`downscale`) and the matches'
+// pixels are mapped back to full resolution. Full resolution costs ~4.5x the time for 3x the
+// matches and 2.5x smaller motion errors, whose translations also lose a part shared across
+// pairs: what the offline batch runs (docs/design.md §11). The matcher is brute force over the full
+// distance matrix: FLANN (LSH for AKAZE's bits, kd-trees for SIFT) was 5x slower for AKAZE at these
+// sizes and, for SIFT, no faster than the exact byte kernel (and approximate). OpenCV's pool
+// parallelises AKAZE well (26 ms an image on two threads against 50 on one), so the images run one
+// after the other by default: a second thread for the second image (parallel_images) measured no
+// faster, as both cores are already busy.
 //
 // Thread safety: MatchFeatures has no shared state; it uses OpenCV's pool (cv::parallel_for_),
 // whose size it leaves as the process set it (cv::setNumThreads), and with parallel_images one

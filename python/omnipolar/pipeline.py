@@ -43,6 +43,10 @@ class PairError(ValueError):
 class PairOptions:
     detector: str = "akaze"
     ratio: float = 0.8
+    # Features on the image reduced downscale x downscale (1: full resolution). Full resolution
+    # costs ~4.5x the time and gives 3x the matches and 2.5x smaller motion errors; the reduced
+    # image's also share a systematic part across pairs (docs/design.md §11).
+    downscale: int = 2
     threshold_px: float = 2.0  # RANSAC inlier threshold, distance from the epipolar conics
     inlier_threshold_sigma: float = 3.0  # refinement's inlier re-selection, in noise sigmas
     seed: int = 0
@@ -129,7 +133,13 @@ def estimate_pair(
             raise ValueError("estimate_pair needs two images, or matches=(u_a, u_b)")
         clock = time.perf_counter()
         found = op.match_features(
-            image_a, image_b, cam_a, cam_b, detector=options.detector, ratio=options.ratio
+            image_a,
+            image_b,
+            cam_a,
+            cam_b,
+            detector=options.detector,
+            ratio=options.ratio,
+            downscale=options.downscale,
         )
         u_a, u_b = found["u1"], found["u2"]
         timings["features"] = _ms_since(clock)

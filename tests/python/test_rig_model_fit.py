@@ -20,9 +20,11 @@ from omnipolar.rig.model import RigModel, load_rig_model
 # within 0.05 deg.
 MAX_OFFSET_ERROR_MM, MAX_TILT_ERROR_DEG = 0.5, 0.05
 # The common turn of the camera and the rail about the turntable axis, against the viewpoint's
-# direction, rests only on the part of each translation the turntable causes: the fit states
-# ~0.07 deg for it here, and must be right within 5 of its sigmas.
-SIGMAS = 5.0
+# direction, rests only on the part of each translation the turntable causes. With the batch's
+# features at full resolution it came out within 0.05 deg of the truth for five room textures,
+# with a stated sigma of ~0.03 deg; on the image reduced 2 x 2 it was up to 0.31 deg off, 5 of its
+# sigmas (docs/design.md §11). It must be right within 3 of its sigmas, and they below 0.05 deg.
+SIGMAS = 3.0
 # The exact sim's bounds in test_session.py (150 mm of rail, 15 deg of turntable, 1024 px).
 SESSION_ROTATION_DEG, SESSION_TRANSLATION_DEG = 0.3, 1.0
 
@@ -48,6 +50,7 @@ def fitted(tmp_path_factory):
     )
     omnipolar("batch", str(out), "--workers", "2", "--quiet")
     run = omnipolar("rig-model", "fit", str(out), "--out", str(root / "rig.toml"))
+    assert "reduced" not in run.stderr  # the batch's default: features at full resolution
     return root, camera, run.stdout
 
 
@@ -72,10 +75,13 @@ def test_the_fit_recovers_the_sims_true_rig(fitted):
     assert angle_deg(mirror_axis, true_axis) < MAX_TILT_ERROR_DEG  # the 2 deg roll
     assert summary["rail_tilt_deg"] == pytest.approx(TILT_DEG, abs=MAX_TILT_ERROR_DEG)
     turn = _about_axis_deg(truth.camera_rotation.T @ model.camera_rotation)
-    assert abs(turn) < SIGMAS * sigma["camera_rotation_axial_deg"]
     rail = model.joints[0].vector
     azimuth = math.degrees(math.atan2(rail[1], rail[0]))  # the truth's is 0
+    print(f"common turn: camera {turn:+.4f}, rail {azimuth:+.4f} deg")
+    assert abs(turn) < SIGMAS * sigma["camera_rotation_axial_deg"]
     assert abs(azimuth) < SIGMAS * sigma["rail_azimuth_deg"]
+    assert sigma["camera_rotation_axial_deg"] < MAX_TILT_ERROR_DEG
+    assert sigma["rail_azimuth_deg"] < MAX_TILT_ERROR_DEG
     assert rotation_error_deg(model.camera_rotation, truth.camera_rotation) < 0.2
     # The offset and the tilts come with 1-sigmas well inside the bounds.
     assert sigma["viewpoint_offset_mm"] < MAX_OFFSET_ERROR_MM / 3
@@ -127,6 +133,20 @@ def test_a_sweep_of_the_rail_alone_names_what_it_cannot_determine(tmp_path):
     )
     assert "turntable never turned" in run.stderr
     assert not (tmp_path / "rig.toml").exists()
+
+
+@pytest.mark.parametrize(
+    ("options", "downscale"),
+    [({"detector": "akaze"}, 2), ({"detector": "akaze", "downscale": 2}, 2), ({"downscale": 1}, 1)],
+)
+def test_the_fit_knows_the_image_reduction_of_the_batchs_features(tmp_path, options, downscale):
+    # A table from before the option was computed at the pipeline's default, the reduced image.
+    from omnipolar.app.batch_store import TABLE, PairStore
+    from omnipolar.app.rig_model_cli import features_downscale
+
+    with PairStore(tmp_path / TABLE) as store:
+        store.check_settings({"options": options, "rig_model_toml": ""})
+    assert features_downscale(tmp_path) == downscale
 
 
 def test_the_fit_refuses_malformed_pairs():

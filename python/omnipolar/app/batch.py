@@ -23,12 +23,17 @@ from pathlib import Path
 import numpy as np
 
 from omnipolar.app.batch_store import TABLE
+from omnipolar.app.downscale_option import add_downscale_option
 from omnipolar.app.rig_model_option import add_rig_model_argument, rig_model_from
 
 # One core per worker thread: OpenCV's pool (sized by OnePairPerThread, as TBB ignores the
 # variable) and OpenBLAS' would otherwise spread each worker over every core, and N workers on N
 # cores would fight for them (docs/design.md §11).
 WORKER_ENV = {"OPENCV_FOR_THREADS_NUM": "1", "OMP_NUM_THREADS": "1"}
+# The pipeline's options a batch runs with unless told otherwise: features at full resolution,
+# since a batch is offline and the rig model's fit needs translations whose errors do not share
+# a part across pairs, as the reduced image's do (docs/design.md §11).
+DEFAULT_OPTIONS = {"detector": "akaze", "downscale": 1}
 
 
 def batch_tasks(sweep, pairs, options: dict, send_frames: bool = False) -> list[dict]:
@@ -104,7 +109,7 @@ def run_batch(
     rig_model = rig_model_from(rig_model_path) or sweep.rig_model
     frames = sweep.frames()
     pairs = select_pairs(frames, rule, limit, rig_model)
-    options = dict(options or {})
+    options = {**DEFAULT_OPTIONS, **(options or {})}
     rig_model_text = (
         Path(rig_model_path).read_text(encoding="utf-8") if rig_model_path else sweep.rig_model_toml
     )
@@ -249,8 +254,12 @@ def register(commands: argparse._SubParsersAction) -> None:
         help="carry the frames' bytes in the tasks (workers without the folder)",
     )
     parser.add_argument(
-        "--detector", choices=("akaze", "sift"), default="akaze", help="default akaze"
+        "--detector",
+        choices=("akaze", "sift"),
+        default=DEFAULT_OPTIONS["detector"],
+        help="default akaze",
     )
+    add_downscale_option(parser, default=DEFAULT_OPTIONS["downscale"])
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
     def run(args: argparse.Namespace) -> int:
@@ -260,7 +269,7 @@ def register(commands: argparse._SubParsersAction) -> None:
             workers=args.workers,
             scheduler=args.scheduler,
             rig_model_path=args.rig_model,
-            options={"detector": args.detector},
+            options={"detector": args.detector, "downscale": args.downscale},
             send_frames=args.send_frames,
             quiet=args.quiet,
         )

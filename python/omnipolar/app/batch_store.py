@@ -126,6 +126,15 @@ class PairStore:
         self.close()
 
 
+def read_settings(path: Path) -> dict:
+    """The settings a pairs table was computed with (check_settings' record), JSON decoded."""
+    db = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+    try:
+        return {key: json.loads(value) for key, value in db.execute("SELECT key, value FROM batch")}
+    finally:
+        db.close()
+
+
 def read_pairs(path: Path) -> list[dict]:
     """Every row of a pairs table, JSON decoded, residuals as float32 arrays, sorted by (a, b)."""
     db = sqlite3.connect(f"file:{path}?mode=ro", uri=True)

@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -58,6 +59,16 @@ def fit_from_batch(folder: Path, prior_path: Path | None = None, min_inliers: in
         viewpoint_height_mm=float(offset @ axis),
     )
     return fit, prior, rail, turntable, len(rows)
+
+
+def features_downscale(folder: Path) -> int:
+    """The image reduction the batch of `folder` detected its features on (tables written before
+    the option existed were computed at the pipeline's default)."""
+    from omnipolar import pipeline
+    from omnipolar.app.batch_store import TABLE, read_settings
+
+    options = read_settings(Path(folder) / TABLE).get("options", {})
+    return int(options.get("downscale", pipeline.PairOptions().downscale))
 
 
 def rig_model_toml(fit, rail, turntable, source: str) -> str:
@@ -186,6 +197,18 @@ def register(commands: argparse._SubParsersAction) -> None:
         args.out.with_suffix(".json").write_text(json.dumps(summary, indent=1) + "\n")
         s = result.sigma
         print(f"omnipolar rig-model fit: {used} pairs of {args.folder}")
+        reduced = features_downscale(args.folder)
+        if reduced > 1:
+            from omnipolar.app.batch_store import TABLE
+
+            print(
+                f"  note: the batch detected features on the image reduced {reduced} x {reduced}:"
+                " its translations share an error the sigmas leave out (in the sim the camera's"
+                " turn about the turntable axis came out up to 0.3 deg off, against 0.05 at full"
+                f" resolution); remove {Path(args.folder) / TABLE} and run omnipolar"
+                " batch again (full resolution by default)",
+                file=sys.stderr,
+            )
         print(
             f"  viewpoint offset from the turntable axis {result.viewpoint_offset_mm:.3f} "
             f"+- {s['viewpoint_offset_mm']:.3f} mm"

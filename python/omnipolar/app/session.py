@@ -26,6 +26,7 @@ from omnipolar.app.calibration_option import (
     lab_options_of,
     read_calibration,
 )
+from omnipolar.app.downscale_option import add_downscale_option
 from omnipolar.app.lab import open_lab
 from omnipolar.app.rig_model_option import add_rig_model_argument, rig_model_from
 from omnipolar.camera_record import camera_record_to_dict
@@ -239,6 +240,7 @@ def register(commands: argparse._SubParsersAction) -> None:
         default=2.0,
         help="inlier distance from the epipolar conics (default 2 px)",
     )
+    add_downscale_option(parser, default=2)
     parser.add_argument(
         "--out", type=Path, default=Path("out/session"), help="output folder (default out/session)"
     )
@@ -246,7 +248,9 @@ def register(commands: argparse._SubParsersAction) -> None:
     add_calibration_option(parser)
 
     def run(args: argparse.Namespace) -> int:
-        options = pipeline.PairOptions(detector=args.detector, threshold_px=args.threshold_px)
+        options = pipeline.PairOptions(
+            detector=args.detector, threshold_px=args.threshold_px, downscale=args.downscale
+        )
         report = run_session(
             args.out,
             args.camera,
