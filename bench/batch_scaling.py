@@ -2,6 +2,8 @@
 
     a plain serial Python loop (pair_task on each pair, in this process: OpenCV's pool on every
       core), and the same loop on one core (OpenCV's pool sized to 1, as every worker runs);
+    two of those one-core loops at once, in two processes: what this machine gives two busy
+      processes without Dask, the ceiling of the workers' scaling;
     batch on a LocalCluster of 1 and of 2 worker processes;
     batch on a `dask scheduler` with 2 separately started `dask worker` processes.
 
@@ -53,15 +55,25 @@ def serial(folder: Path) -> dict:
     return {"pairs": len(tasks), "wall_s": wall, "results": results}
 
 
-def serial_in_child(folder: Path, env: dict) -> dict:
-    run = subprocess.run(
-        [sys.executable, __file__, "--serial-child", str(folder)],
-        env={**os.environ, **env},
-        capture_output=True,
-        text=True,
-        check=True,
-    )
-    return json.loads(run.stdout.strip().splitlines()[-1])
+def serial_in_children(folder: Path, env: dict, count: int = 1) -> dict:
+    """`count` plain loops at once, each in its own process on one core: their pairs/s together
+    (with 2, the machine's own ceiling for two busy processes, without Dask)."""
+    children = [
+        subprocess.Popen(
+            [sys.executable, __file__, "--serial-child", str(folder)],
+            env={**os.environ, **env},
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        for _ in range(count)
+    ]
+    answers = []
+    for child in children:
+        out, _ = child.communicate()
+        if child.returncode != 0:
+            raise RuntimeError(f"the serial loop's process exited with {child.returncode}")
+        answers.append(json.loads(out.strip().splitlines()[-1]))
+    return sum(a["pairs"] for a in answers) / max(a["wall_s"] for a in answers)
 
 
 def batch(folder: Path, **how) -> dict:
@@ -186,8 +198,8 @@ def main() -> None:
         plain = serial(folder)
         pairs = plain["pairs"]
         figures["serial loop (OpenCV pool)"] = pairs / plain["wall_s"]
-        one_core = serial_in_child(folder, WORKER_ENV)
-        figures["serial loop, 1 core"] = pairs / one_core["wall_s"]
+        figures["serial loop, 1 core"] = serial_in_children(folder, WORKER_ENV)
+        figures["2 serial loops at once, 1 core each"] = serial_in_children(folder, WORKER_ENV, 2)
         runs = {}
         for workers in (1, 2):
             runs[f"LocalCluster, {workers} worker(s)"] = batch(folder, workers=workers)
@@ -206,6 +218,8 @@ def main() -> None:
         print(f"  scaling, 2 local workers / 1: {ratio:.2f}x (goal >= 1.8x)")
         external = figures["scheduler + 2 dask workers"] / figures["LocalCluster, 1 worker(s)"]
         print(f"  scaling, 2 dask workers / 1 local: {external:.2f}x")
+        ceiling = figures["2 serial loops at once, 1 core each"] / figures["serial loop, 1 core"]
+        print(f"  the machine's own, 2 plain loops / 1: {ceiling:.2f}x")
 
         ok = [r for r in plain["results"] if r["status"] == "ok"]
         stages = {}
