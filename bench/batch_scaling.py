@@ -55,7 +55,7 @@ def serial(folder: Path) -> dict:
     return {"pairs": len(tasks), "wall_s": wall, "results": results}
 
 
-def serial_in_children(folder: Path, env: dict, count: int = 1) -> dict:
+def serial_in_children(folder: Path, env: dict, count: int = 1) -> float:
     """`count` plain loops at once, each in its own process on one core: their pairs/s together
     (with 2, the machine's own ceiling for two busy processes, without Dask)."""
     children = [

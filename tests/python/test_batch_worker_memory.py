@@ -16,7 +16,7 @@ from distributed import Client, LocalCluster
 from omnipolar.app.batch import WORKER_ENV
 from omnipolar.app.batch_tasks import OnePairPerThread
 
-BUFFER_BYTES = 8 << 20  # one 1024 x 1024 float64 image of a scale space
+BUFFER_BYTES = 8 << 20  # a 1024 x 1024 float64 image: far above the pinned 128 KiB
 
 
 def page_faults_of_a_second_buffer() -> int:
