@@ -87,6 +87,14 @@ def test_the_fit_recovers_the_sims_true_rig(fitted):
     assert sigma["viewpoint_offset_mm"] < MAX_OFFSET_ERROR_MM / 3
     for name in ("camera_rotation_radial_deg", "camera_rotation_tangential_deg", "rail_tilt_deg"):
         assert sigma[name] < MAX_TILT_ERROR_DEG / 3, name
+    # The 1-sigmas counted by frames (each of the 35 left out in turn, test_rig_model_jackknife):
+    # the pairs share frames, so not below the stated ones by much, and the turn within 3 of them.
+    frames = summary["sigma_by_frames"]
+    assert summary["frames_left_out"] == 35 and "counted by frames" in stdout
+    for name in ("camera_rotation_axial_deg", "rail_azimuth_deg", "viewpoint_offset_mm"):
+        assert frames[name] > 0.7 * sigma[name], name
+    assert abs(turn) < SIGMAS * frames["camera_rotation_axial_deg"]
+    assert "counted by frames" in (root / "rig.toml").read_text()
 
 
 def _session(out, camera: str, *rig_model: str) -> dict:

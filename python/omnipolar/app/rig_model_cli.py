@@ -28,10 +28,12 @@ MIN_INLIERS = 30  # pairs with fewer inliers give motions too loose to help
 
 
 def fit_from_batch(folder: Path, prior_path: Path | None = None, min_inliers: int = MIN_INLIERS):
-    """(fit, prior RigModel, rail joint, turntable joint, pairs used) for a batch folder."""
+    """(fit, prior RigModel, rail joint, turntable joint, pairs used, jackknife) for a batch
+    folder; jackknife is (the 1-sigmas counted by frames, frames left out), or None when too few
+    frames can be left out."""
     from omnipolar.app.batch_store import TABLE, read_pairs
     from omnipolar.app.sweep_files import read_sweep
-    from omnipolar.calib import fit_rig_model
+    from omnipolar.calib.rig_model_jackknife import frame_jackknife
 
     sweep = read_sweep(folder)
     prior = rig_model_from(prior_path) or sweep.rig_model
@@ -42,9 +44,27 @@ def fit_from_batch(folder: Path, prior_path: Path | None = None, min_inliers: in
     rows = [r for r in read_pairs(table) if r["status"] == "ok" and r["num_inliers"] >= min_inliers]
     if not rows:
         raise ValueError(f"{table} has no pair with {min_inliers} inliers or more to fit")
+    fit = _fit_pairs(rows, prior, rail, turntable)
+    try:
+        jackknife = frame_jackknife(
+            lambda keep: _fit_pairs([r for r, k in zip(rows, keep) if k], prior, rail, turntable),
+            [r["a"] for r in rows],
+            [r["b"] for r in rows],
+            fit,
+            turntable.vector,
+            turntable.point_mm,
+        )
+    except ValueError:
+        jackknife = None
+    return fit, prior, rail, turntable, len(rows), jackknife
+
+
+def _fit_pairs(rows: list[dict], prior, rail, turntable):
+    from omnipolar.calib import fit_rig_model
+
     axis = turntable.vector
     offset = prior.viewpoint_mm - turntable.point_mm
-    fit = fit_rig_model(
+    return fit_rig_model(
         [_mm(r["position_a"], rail.name) for r in rows],
         [_deg(r["position_a"], turntable.name) for r in rows],
         [_mm(r["position_b"], rail.name) for r in rows],
@@ -58,7 +78,6 @@ def fit_from_batch(folder: Path, prior_path: Path | None = None, min_inliers: in
         viewpoint_direction=offset,
         viewpoint_height_mm=float(offset @ axis),
     )
-    return fit, prior, rail, turntable, len(rows)
 
 
 def features_downscale(folder: Path) -> int:
@@ -71,7 +90,7 @@ def features_downscale(folder: Path) -> int:
     return int(options.get("downscale", pipeline.PairOptions().downscale))
 
 
-def rig_model_toml(fit, rail, turntable, source: str) -> str:
+def rig_model_toml(fit, rail, turntable, source: str, jackknife=None) -> str:
     """The fitted rig model in omnipolar.rig.model's schema, its 1-sigmas as comments."""
 
     def vector(v) -> str:
@@ -89,6 +108,7 @@ def rig_model_toml(fit, rail, turntable, source: str) -> str:
             f"{s['camera_rotation_axial_deg']:.4f} deg",
             f"#   rail azimuth +- {s['rail_azimuth_deg']:.4f} deg, tilt +- "
             f"{s['rail_tilt_deg']:.4f} deg",
+            *_frames_comment(jackknife),
             f"#   RMS residual: rotation {fit.rms_rotation_residual_deg:.4f} deg, translation "
             f"direction {fit.rms_translation_residual_deg:.4f} deg",
             "# The turntable's axis and point, the viewpoint's direction about the axis and its",
@@ -114,7 +134,18 @@ def rig_model_toml(fit, rail, turntable, source: str) -> str:
     )
 
 
-def summary_of(fit, prior) -> dict:
+def _frames_comment(jackknife) -> list[str]:
+    if jackknife is None:
+        return []
+    s, frames = jackknife
+    return [
+        f"#   counted by frames (leaving out each of {frames} in turn): offset +- "
+        f"{s['viewpoint_offset_mm']:.3f} mm, turn +- {s['camera_rotation_axial_deg']:.4f} deg, "
+        f"rail azimuth +- {s['rail_azimuth_deg']:.4f} deg"
+    ]
+
+
+def summary_of(fit, prior, jackknife=None) -> dict:
     """The fit as JSON-able numbers, beside the prior's."""
     tilt = math.degrees(math.asin(np.clip(fit.rail_direction @ prior.joints[1].vector, -1, 1)))
     return {
@@ -128,6 +159,8 @@ def summary_of(fit, prior) -> dict:
         "rms_rotation_residual_deg": fit.rms_rotation_residual_deg,
         "rms_translation_residual_deg": fit.rms_translation_residual_deg,
         "num_pairs": fit.num_pairs,
+        "sigma_by_frames": jackknife[0] if jackknife else None,
+        "frames_left_out": jackknife[1] if jackknife else 0,
     }
 
 
@@ -186,14 +219,14 @@ def register(commands: argparse._SubParsersAction) -> None:
     def run(args: argparse.Namespace) -> int:
         from omnipolar.rig.model import RigModel
 
-        result, prior, rail, turntable, used = fit_from_batch(
+        result, prior, rail, turntable, used, jackknife = fit_from_batch(
             args.folder, args.rig_model, args.min_inliers
         )
-        text = rig_model_toml(result, rail, turntable, str(args.folder))
+        text = rig_model_toml(result, rail, turntable, str(args.folder), jackknife)
         RigModel.from_toml(text)  # what we write is what the schema reads
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(text, encoding="utf-8")
-        summary = summary_of(result, prior)
+        summary = summary_of(result, prior, jackknife)
         args.out.with_suffix(".json").write_text(json.dumps(summary, indent=1) + "\n")
         s = result.sigma
         print(f"omnipolar rig-model fit: {used} pairs of {args.folder}")
@@ -228,6 +261,15 @@ def register(commands: argparse._SubParsersAction) -> None:
             f"{result.rms_translation_residual_deg:.4f} deg (variance factor "
             f"{result.variance_factor:.2f})"
         )
+        if jackknife is not None:
+            j, frames = jackknife
+            print(
+                f"  1-sigmas counted by frames (leaving out each of {frames} in turn; the pairs"
+                f" share them): offset {j['viewpoint_offset_mm']:.3f} mm, camera rotation "
+                f"{j['camera_rotation_radial_deg']:.4f}, {j['camera_rotation_tangential_deg']:.4f}"
+                f", {j['camera_rotation_axial_deg']:.4f} deg, rail azimuth "
+                f"{j['rail_azimuth_deg']:.4f}, tilt {j['rail_tilt_deg']:.4f} deg"
+            )
         print(f"  wrote {args.out} and {args.out.with_suffix('.json')}")
         return 0
 

@@ -110,15 +110,20 @@ def fit_rig_model(
         camera_rotation=np.asarray(answer["camera_rotation"]),
         rail_direction=np.asarray(answer["rail_direction"]),
         covariance=np.asarray(answer["covariance"]),
-        sigma={
-            name if k == 0 else f"{name}_deg": float(sigma[k] if k == 0 else math.degrees(sigma[k]))
-            for k, name in enumerate(PARAMETERS)
-        },
+        sigma=sigma_by_name(sigma),
         variance_factor=float(answer["variance_factor"]),
         rms_rotation_residual_deg=float(answer["rms_rotation_residual_deg"]),
         rms_translation_residual_deg=float(answer["rms_translation_residual_deg"]),
         num_pairs=int(answer["num_pairs"]),
     )
+
+
+def sigma_by_name(sigma) -> dict[str, float]:
+    """Six 1-sigmas in PARAMETERS' order (mm, then rad) as fit.sigma holds them (mm, then deg)."""
+    return {
+        name if k == 0 else f"{name}_deg": float(sigma[k] if k == 0 else math.degrees(sigma[k]))
+        for k, name in enumerate(PARAMETERS)
+    }
 
 
 def _per_pair(values, shape: tuple[int, ...], n: int, name: str) -> np.ndarray:
