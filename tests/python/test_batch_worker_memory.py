@@ -1,16 +1,17 @@
-"""A batch worker reuses a pair's freed image buffers instead of faulting fresh pages in.
+"""A batch worker takes a pair's large buffers from its heap, not from fresh mappings.
 
 Dask's nanny starts each worker with MALLOC_TRIM_THRESHOLD_=65536, which also pins glibc's mmap
-threshold: every large buffer is then a new mapping, and a pair cost 25 % more CPU on a worker
-than in a plain loop (bench/batch_scaling.py). The check counts page faults, an event, in a
-real LocalCluster worker process with and without the batch's worker plugin.
+threshold at 128 KiB: every large buffer is then a new mapping, faulted in page by page, and a
+pair cost 25 % more CPU on a worker than in a plain loop (bench/batch_scaling.py). The check asks
+glibc (mallinfo2) how many bytes are mapped while a buffer is held, in a real LocalCluster
+worker process with and without the batch's worker plugin. Page faults would show the same but
+depend on whether the kernel grants huge pages at that moment.
 """
 
 from __future__ import annotations
 
-import resource
+import ctypes
 
-import numpy as np
 from distributed import Client, LocalCluster
 
 from omnipolar.app.batch import WORKER_ENV
@@ -19,15 +20,31 @@ from omnipolar.app.batch_tasks import OnePairPerThread
 BUFFER_BYTES = 8 << 20  # a 1024 x 1024 float64 image: far above the pinned 128 KiB
 
 
-def page_faults_of_a_second_buffer() -> int:
-    """Minor page faults of this thread while it fills a buffer of the size it just freed."""
-    np.ones(BUFFER_BYTES, np.uint8)
-    before = resource.getrusage(resource.RUSAGE_THREAD).ru_minflt
-    np.ones(BUFFER_BYTES, np.uint8)
-    return resource.getrusage(resource.RUSAGE_THREAD).ru_minflt - before
+class _MallInfo2(ctypes.Structure):
+    _fields_ = [
+        (name, ctypes.c_size_t)
+        for name in (
+            "arena", "ordblks", "smblks", "hblks", "hblkhd",
+            "usmblks", "fsmblks", "uordblks", "fordblks", "keepcost",
+        )
+    ]  # fmt: skip
 
 
-def faults_on_a_worker(with_plugin: bool) -> int:
+def mapped_bytes_of_a_buffer() -> int:
+    """The bytes glibc maps anew for a buffer of BUFFER_BYTES, held while it is asked."""
+    libc = ctypes.CDLL("libc.so.6")
+    libc.malloc.restype, libc.malloc.argtypes = ctypes.c_void_p, [ctypes.c_size_t]
+    libc.free.argtypes = [ctypes.c_void_p]
+    libc.mallinfo2.restype = _MallInfo2
+    libc.free(libc.malloc(BUFFER_BYTES))  # one buffer before, as the previous pair's
+    before = libc.mallinfo2().hblkhd
+    buffer = libc.malloc(BUFFER_BYTES)
+    mapped = libc.mallinfo2().hblkhd - before
+    libc.free(buffer)
+    return mapped
+
+
+def mapped_on_a_worker(with_plugin: bool) -> int:
     with (
         LocalCluster(
             n_workers=1,
@@ -40,13 +57,11 @@ def faults_on_a_worker(with_plugin: bool) -> int:
     ):
         if with_plugin:
             client.register_plugin(OnePairPerThread())
-        return client.submit(page_faults_of_a_second_buffer, pure=False).result(timeout=120)
+        return client.submit(mapped_bytes_of_a_buffer, pure=False).result(timeout=120)
 
 
-def test_a_batch_worker_refills_a_freed_buffer_without_new_pages():
-    plain = faults_on_a_worker(with_plugin=False)
-    kept = faults_on_a_worker(with_plugin=True)
-    # Without the plugin the second buffer is a fresh mapping (~500 faults here, in huge pages
-    # where the kernel grants them); with it the freed memory comes back.
-    assert plain > 100, f"a plain Dask worker refaulted only {plain} pages: the test sees nothing"
-    assert kept < 20, f"a batch worker refaulted {kept} pages for a buffer it had just freed"
+def test_a_batch_worker_takes_a_buffer_from_its_heap_not_a_new_mapping():
+    plain = mapped_on_a_worker(with_plugin=False)
+    kept = mapped_on_a_worker(with_plugin=True)
+    assert plain >= BUFFER_BYTES, f"a plain Dask worker mapped {plain} bytes: the test sees nothing"
+    assert kept == 0, f"a batch worker mapped {kept} bytes anew for a buffer like the one it freed"
