@@ -10,7 +10,6 @@ hundred bytes out and a few kilobytes back.
 
 from __future__ import annotations
 
-import ctypes
 import io
 import os
 import socket
@@ -20,11 +19,6 @@ import numpy as np
 from distributed.diagnostics.plugin import WorkerPlugin
 
 _CAMERAS: dict[str, object] = {}  # payload text -> camera, per worker process
-
-# glibc's mallopt parameters (malloc.h) and the ceiling of its own dynamic mmap threshold on a
-# 64-bit machine, with the trim threshold it pairs with it (twice that).
-_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
-_MMAP_THRESHOLD_BYTES = 32 << 20
 
 
 class OnePairPerThread(WorkerPlugin):
@@ -40,29 +34,10 @@ class OnePairPerThread(WorkerPlugin):
 
     def setup(self, worker) -> None:
         from omnipolar import set_feature_threads
+        from omnipolar.app.image_buffers import keep_image_buffers
 
         set_feature_threads(1)
         keep_image_buffers()
-
-
-def keep_image_buffers() -> bool:
-    """Let glibc keep freed image buffers for the next pair; False where libc is not glibc.
-
-    Dask's nanny starts its workers with MALLOC_TRIM_THRESHOLD_=65536, to hand freed memory back
-    to the system early. Setting it also pins glibc's mmap threshold at 128 KiB, so every buffer
-    of a pair's scale spaces is a fresh mapping, faulted in page by page: a pair then cost 25 %
-    more CPU than in a plain loop. These are glibc's own dynamic thresholds at their ceiling; a
-    worker keeps at most about 64 MiB more than it did.
-    """
-    try:
-        mallopt = ctypes.CDLL("libc.so.6").mallopt
-    except (OSError, AttributeError):
-        return False
-    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
-    return bool(
-        mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD_BYTES)
-        and mallopt(_M_TRIM_THRESHOLD, 2 * _MMAP_THRESHOLD_BYTES)
-    )
 
 
 def read_frame(source) -> np.ndarray:
@@ -102,7 +77,10 @@ def pair_task(task: dict) -> dict:
             image_a, image_b, cam, cam, options=pipeline.PairOptions(**task["options"])
         )
     except pipeline.PairError as error:
-        answer.update(status="failed", error=str(error), timings_ms={"read": read_ms})
+        cpu_ms = (time.thread_time() - cpu_start) * 1e3
+        answer.update(
+            status="failed", error=str(error), timings_ms={"read": read_ms, "cpu": cpu_ms}
+        )
         return answer
     # This thread's CPU time: all of the pair's work where OpenCV's pool is this thread alone
     # (a batch worker, see OnePairPerThread); elsewhere the pool's other threads are not in it.

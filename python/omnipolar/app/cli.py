@@ -22,6 +22,7 @@ from omnipolar.app import (
     session,
     sweep,
 )
+from omnipolar.app.image_buffers import keep_image_buffers
 from omnipolar.rig import cli as rig_cli
 from omnipolar.service import cli as service_cli
 
@@ -49,6 +50,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser(argv).parse_args(argv)
+    keep_image_buffers()  # without it a pair at full resolution cost 13-15 % more CPU
     try:
         return int(args.run(args) or 0)
     except (ValueError, OSError) as error:
