@@ -7,10 +7,12 @@
     batch on a LocalCluster of 1 and of 2 worker processes;
     batch on a `dask scheduler` with 2 separately started `dask worker` processes.
 
-Then where the time goes (per pair, on the workers: reading the frames, features, robust E,
-refinement; on the client: SQLite writes; the rest of the wall time is transfer and
-scheduling), the scheduler's overhead per task measured with empty tasks of a result's size,
-and what a 100-node cluster would need (I/O and result bytes per pair).
+The one-core loops and the LocalClusters run in --rounds rounds, back to back in each, and the
+scaling is each round's ratio: the host's speed drifts between minutes. Then where the time
+goes: per pair, on the workers (reading the frames, features, robust E, refinement), the CPU of
+every process (the pairs', the rest of each worker's, the nannies', the scheduler's, the
+client's), the client's SQLite writes, the scheduler's overhead per task measured with empty
+tasks of a result's size, and what a 100-node cluster would need (I/O and result bytes per pair).
 
     .venv/bin/python bench/batch_scaling.py [--rail 0:200:50 --turntable 0:60:15 --size 1024]
 """
@@ -29,7 +31,14 @@ import tempfile
 import time
 from pathlib import Path
 
-from omnipolar.app.batch import DEFAULT_OPTIONS, TABLE, WORKER_ENV, batch_tasks, run_batch
+from omnipolar.app.batch import (
+    DEFAULT_OPTIONS,
+    TABLE,
+    WORKER_ENV,
+    batch_tasks,
+    local_cluster,
+    run_batch,
+)
 from omnipolar.app.batch_pairs import select_pairs
 from omnipolar.app.batch_tasks import pair_task
 from omnipolar.app.sweep import run_sweep
@@ -76,19 +85,51 @@ def serial_in_children(folder: Path, env: dict, count: int = 1) -> float:
     return sum(a["pairs"] for a in answers) / max(a["wall_s"] for a in answers)
 
 
-def batch(folder: Path, **how) -> dict:
+def cpu_s(pids: list[int]) -> float:
+    """The CPU seconds (user + system) the processes ``pids`` have used so far, together."""
+    import psutil
+
+    return sum(sum(psutil.Process(pid).cpu_times()[:2]) for pid in pids)
+
+
+def cluster_processes(address: str) -> dict[str, list[int]]:
+    """The worker processes behind ``address`` and their nannies (a LocalCluster's are in this
+    process, counted as the client's)."""
+    import psutil
+    from distributed import Client
+
+    with Client(address) as client:
+        workers = sorted(client.run(os.getpid).values())
+    nannies = {psutil.Process(pid).ppid() for pid in workers} - {os.getpid()}
+    return {"workers": workers, "nannies": sorted(nannies)}
+
+
+def batch(folder: Path, address: str, processes: dict[str, list[int]]) -> dict:
+    """run_batch on the cluster at ``address``, with the CPU every process of it used."""
     from omnipolar.app.batch_store import read_pairs
 
     (folder / TABLE).unlink(missing_ok=True)
     for extra in ("-wal", "-shm"):
         Path(str(folder / TABLE) + extra).unlink(missing_ok=True)
     load = os.getloadavg()[0]
-    summary = run_batch(folder, "neighbours", quiet=True, report=False, **how)
+    before = {name: cpu_s(pids) for name, pids in processes.items()}
+    summary = run_batch(folder, "neighbours", scheduler=address, quiet=True, report=False)
+    summary["cpu_s"] = {name: cpu_s(pids) - before[name] for name, pids in processes.items()}
     timings = [r["timings_ms"] for r in read_pairs(folder / TABLE) if r["status"] == "ok"]
     summary["worker_wall_ms"] = statistics.median(t["total"] + t["read"] for t in timings)
     summary["worker_cpu_ms"] = statistics.median(t["cpu"] for t in timings)
+    every = [r["timings_ms"]["cpu"] for r in read_pairs(folder / TABLE)]  # refused pairs too
+    summary["task_cpu_s"] = sum(every) / 1e3
     summary["load"] = load
     return summary
+
+
+def local_batch(folder: Path, workers: int) -> dict:
+    """batch's own LocalCluster (its scheduler in this process), reached by its address."""
+    with local_cluster(workers) as cluster:
+        return batch(
+            folder, cluster.scheduler_address, cluster_processes(cluster.scheduler_address)
+        )
 
 
 def noop(payload: bytes) -> bytes:
@@ -100,6 +141,7 @@ class ExternalCluster:
 
     def __init__(self, workers: int, where: Path) -> None:
         self.workers, self.file, self.processes = workers, where / "scheduler.json", []
+        self.scheduler_pid = None
 
     def __enter__(self) -> str:
         from distributed import Client
@@ -122,6 +164,7 @@ class ExternalCluster:
                 **quiet,
             )
         )
+        self.scheduler_pid = self.processes[0].pid
         deadline = time.monotonic() + 120
         while not self.file.exists() and time.monotonic() < deadline:
             time.sleep(0.1)
@@ -175,6 +218,7 @@ def main() -> None:
     parser.add_argument("--rail", default="0:200:50")
     parser.add_argument("--turntable", default="0:60:15")
     parser.add_argument("--size", type=int, default=1024)
+    parser.add_argument("--rounds", type=int, default=3, help="of the local configurations")
     parser.add_argument("--serial-child", type=Path, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.serial_child:
@@ -194,32 +238,53 @@ def main() -> None:
             f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
         )
 
-        figures = {}
         plain = serial(folder)
         pairs = plain["pairs"]
-        figures["serial loop (OpenCV pool)"] = pairs / plain["wall_s"]
-        figures["serial loop, 1 core"] = serial_in_children(folder, WORKER_ENV)
-        figures["2 serial loops at once, 1 core each"] = serial_in_children(folder, WORKER_ENV, 2)
-        runs = {}
-        for workers in (1, 2):
-            runs[f"LocalCluster, {workers} worker(s)"] = batch(folder, workers=workers)
-        with ExternalCluster(2, Path(tmp)) as address:
-            runs["scheduler + 2 dask workers"] = batch(folder, scheduler=address)
+        # The host's speed drifts by up to 40 % within minutes: each round measures every local
+        # configuration back to back, and the scaling is each round's ratio.
+        rounds = []
+        for _ in range(args.rounds):
+            one = {
+                "serial loop, 1 core": serial_in_children(folder, WORKER_ENV),
+                "2 serial loops at once, 1 core each": serial_in_children(folder, WORKER_ENV, 2),
+            }
+            for workers in (1, 2):
+                one[f"LocalCluster, {workers} worker(s)"] = local_batch(folder, workers)
+            rounds.append(one)
+        runs = {name: value for name, value in rounds[-1].items() if isinstance(value, dict)}
+        external = ExternalCluster(2, Path(tmp))
+        with external as address:
+            processes = cluster_processes(address)  # the `dask worker`s are the nannies
+            processes["scheduler"] = [external.scheduler_pid]
+            runs["scheduler + 2 dask workers"] = batch(folder, address, processes)
             overhead = {}
             result_bytes = statistics.median(len(pickle.dumps(r)) for r in plain["results"])
             overhead["result"] = task_overhead_ms(address, int(result_bytes))
-        for name, summary in runs.items():
-            figures[name] = summary["computed"] / summary["compute_s"]
 
-        print(f"\n{pairs} pairs (neighbours, diagonals included), pairs/s:")
-        for name, rate in figures.items():
-            print(f"  {name:<32} {rate:7.2f}")
-        ratio = figures["LocalCluster, 2 worker(s)"] / figures["LocalCluster, 1 worker(s)"]
-        print(f"  scaling, 2 local workers / 1: {ratio:.2f}x (goal >= 1.8x)")
-        external = figures["scheduler + 2 dask workers"] / figures["LocalCluster, 1 worker(s)"]
-        print(f"  scaling, 2 dask workers / 1 local: {external:.2f}x")
-        ceiling = figures["2 serial loops at once, 1 core each"] / figures["serial loop, 1 core"]
-        print(f"  the machine's own, 2 plain loops / 1: {ceiling:.2f}x")
+        def rate(value) -> float:
+            return value if isinstance(value, float) else value["computed"] / value["compute_s"]
+
+        print(f"\n{pairs} pairs (neighbours, diagonals included), pairs/s in each round:")
+        print(f"  {'serial loop (OpenCV pool)':<36} {pairs / plain['wall_s']:6.2f}")
+        for name in rounds[0]:
+            cells = " ".join(f"{rate(one[name]):6.2f}" for one in rounds)
+            print(f"  {name:<36} {cells}")
+        one_local = rate(rounds[-1]["LocalCluster, 1 worker(s)"])
+        print(
+            f"  {'scheduler + 2 dask workers':<36} {rate(runs['scheduler + 2 dask workers']):6.2f}"
+        )
+
+        def ratios(top: str, bottom: str) -> str:
+            values = [rate(one[top]) / rate(one[bottom]) for one in rounds]
+            each = ", ".join(f"{value:.2f}" for value in values)
+            return f"{each} (median {statistics.median(values):.2f})"
+
+        local = ratios("LocalCluster, 2 worker(s)", "LocalCluster, 1 worker(s)")
+        print(f"  scaling, 2 local workers / 1: {local}x (goal >= 1.8x)")
+        ceiling = ratios("2 serial loops at once, 1 core each", "serial loop, 1 core")
+        print(f"  the machine's own, 2 plain loops / 1: {ceiling}x")
+        external = rate(runs["scheduler + 2 dask workers"]) / one_local
+        print(f"  scaling, 2 dask workers / 1 local worker of the last round: {external:.2f}x")
 
         ok = [r for r in plain["results"] if r["status"] == "ok"]
         stages = {}
@@ -229,9 +294,9 @@ def main() -> None:
         print("\nwhere the time goes (median per pair, serial loop in this process):")
         for stage, ms in stages.items():
             print(f"  {stage:<10} {ms:8.1f} ms")
-        print("  per configuration: the client's wall time per pair and its SQLite writes; on the")
-        print("  worker, a pair's wall time (read + pipeline) beside its CPU time (the gap is")
-        print("  waiting for a core); the load average when the run started:")
+        print("  per configuration (of the last round): the client's wall time per pair and its")
+        print("  SQLite writes; on the worker, a pair's wall time (read + pipeline) beside its CPU")
+        print("  time (the gap is waiting for a core); the load average when the run started:")
         for name, summary in runs.items():
             per_pair_ms = summary["compute_s"] / summary["computed"] * 1e3
             write_ms = summary["write_s"] / summary["computed"] * 1e3
@@ -240,6 +305,23 @@ def main() -> None:
                 f"worker {summary['worker_wall_ms']:6.1f} ms wall / {summary['worker_cpu_ms']:6.1f}"
                 f" ms CPU, load {summary['load']:.1f}, start {summary['startup_s']:.1f} s"
             )
+        print("  CPU per pair, ms, by process (the pairs' own, the rest of the worker processes,")
+        print("  their nannies, the scheduler, this client; LocalCluster's scheduler is in the")
+        print("  client), and the cores' time left idle (wall x cores - all of it):")
+        cores = os.cpu_count()
+        for name, summary in runs.items():
+            n = summary["computed"]
+            used = summary["cpu_s"]
+            parts = {
+                "pairs": summary["task_cpu_s"],
+                "worker rest": used["workers"] - summary["task_cpu_s"],
+                "nannies": used["nannies"],
+                "scheduler": used.get("scheduler", 0.0),
+                "client": summary["client_cpu_s"],
+            }
+            idle = summary["compute_s"] * cores - sum(parts.values())
+            cells = ", ".join(f"{part} {seconds / n * 1e3:.1f}" for part, seconds in parts.items())
+            print(f"  {name:<28} {cells}; idle {idle / n * 1e3:.1f}")
         tasks = sweep_tasks(folder)
         task_bytes = statistics.median(len(pickle.dumps(t)) for t in tasks)
         frames = read_sweep(folder).frames()

@@ -14,6 +14,7 @@ error against the baseline and the turntable angle, the inlier counts and repeat
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import sys
 import time
@@ -30,6 +31,18 @@ from omnipolar.app.rig_model_option import add_rig_model_argument, rig_model_fro
 # variable) and OpenBLAS' would otherwise spread each worker over every core, and N workers on N
 # cores would fight for them (docs/design.md §11).
 WORKER_ENV = {"OPENCV_FOR_THREADS_NUM": "1", "OMP_NUM_THREADS": "1"}
+# Dask's periodic chores, for a LocalCluster nobody watches (it has no dashboard). At Dask's
+# defaults an idle 2-worker cluster took 49 ms of CPU per second in this process (scheduler and
+# nannies) and 40 in each worker, 6 % of two cores, which the pairs lose once every core runs
+# one; with these 9 and 3.5. The largest parts: the event loops' health tick (50/s; 1/s still
+# warns of a loop blocked for 3 s), the workers' statistical profiler (100 samples/s, for the
+# dashboard only), the memory monitors (10/s; the memory limit is then enforced within 1 s).
+QUIET_CLUSTER = {
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.profile.enabled": False,
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+}
 # The pipeline's options a batch runs with unless told otherwise: features at full resolution,
 # since a batch is offline and the rig model's fit needs translations whose errors do not share
 # a part across pairs, as the reduced image's do (docs/design.md §11).
@@ -122,6 +135,7 @@ def run_batch(
         "startup_s": 0.0,  # starting or reaching the cluster
         "compute_s": 0.0,  # first submission to last result
         "write_s": 0.0,  # the client's SQLite writes, within compute_s
+        "client_cpu_s": 0.0,  # this process's CPU within compute_s (a LocalCluster's scheduler too)
     }
     with PairStore(Path(folder) / TABLE) as store:
         # A pair's row depends on the options and the rig model, not on the rule that chose it.
@@ -143,7 +157,7 @@ def run_batch(
                 ) as bar,
             ):
                 summary["startup_s"] = time.perf_counter() - clock
-                clock = time.perf_counter()
+                clock, cpu = time.perf_counter(), time.process_time()
                 for result in _stream_results(client, tasks, summary):
                     written = time.perf_counter()
                     store.insert(pair_row(result, frames, rig_model))
@@ -152,6 +166,7 @@ def run_batch(
                     summary["failed"] += result["status"] != "ok"
                     bar.update(1)
                 summary["compute_s"] = time.perf_counter() - clock
+                summary["client_cpu_s"] = time.process_time() - cpu
     if report:
         from omnipolar.app.batch_report import write_report
 
@@ -189,15 +204,42 @@ def _stream_results(client, tasks: list[dict], summary: dict):
         yield result
 
 
+@contextlib.contextmanager
+def local_cluster(workers: int):
+    """The LocalCluster a batch starts: ``workers`` processes of one thread, on this machine,
+    with Dask's periodic chores made rare (QUIET_CLUSTER) for as long as it lives."""
+    import dask
+    from distributed import LocalCluster
+
+    # Set in this process's Dask config for the cluster's whole life: its scheduler and nannies
+    # read them here, and each nanny hands its copy of the config to its worker at every start,
+    # also after a worker's death. Leaving the setting while the cluster lived undid it in the
+    # nannies' copies too (seen with Dask 2026.8), so it ends only after the cluster.
+    with (
+        dask.config.set(QUIET_CLUSTER),
+        LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            silence_logs=logging.CRITICAL,  # not the workers' notes on a slow shutdown
+            env=WORKER_ENV,
+        ) as cluster,
+    ):
+        yield cluster
+
+
 class _dask_client:
     """A Client on a LocalCluster of ``workers`` processes, or on ``scheduler``."""
 
     def __init__(self, workers: int, scheduler: str | None) -> None:
         self.workers, self.scheduler = workers, scheduler
-        self.cluster = self.client = None
+        self.client = None
+        self.cluster = contextlib.ExitStack()
 
     def __enter__(self):
-        from distributed import Client, LocalCluster
+        from distributed import Client
 
         if self.scheduler:
             try:
@@ -207,23 +249,13 @@ class _dask_client:
                     f"cannot reach the Dask scheduler {self.scheduler}: {error}"
                 ) from None
         else:
-            self.cluster = LocalCluster(
-                n_workers=self.workers,
-                threads_per_worker=1,
-                processes=True,
-                host="127.0.0.1",
-                dashboard_address=None,
-                silence_logs=logging.CRITICAL,  # not the workers' notes on a slow shutdown
-                env=WORKER_ENV,
-            )
-            self.client = Client(self.cluster)
+            self.client = Client(self.cluster.enter_context(local_cluster(self.workers)))
         return self.client
 
     def __exit__(self, *exc_info: object) -> None:
         if self.client is not None:
             self.client.close()
-        if self.cluster is not None:
-            self.cluster.close()
+        self.cluster.close()
 
 
 def register(commands: argparse._SubParsersAction) -> None:
