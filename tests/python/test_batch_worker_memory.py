@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import ctypes
 
-from distributed import Client, LocalCluster
+from distributed import Client
 
-from omnipolar.app.batch import WORKER_ENV
+from omnipolar.app.batch import local_cluster
 from omnipolar.app.batch_tasks import OnePairPerThread
 
 BUFFER_BYTES = 8 << 20  # a 1024 x 1024 float64 image: far above the pinned 128 KiB
@@ -45,16 +45,7 @@ def mapped_bytes_of_a_buffer() -> int:
 
 
 def mapped_on_a_worker(with_plugin: bool) -> int:
-    with (
-        LocalCluster(
-            n_workers=1,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            env=WORKER_ENV,
-        ) as cluster,
-        Client(cluster) as client,
-    ):
+    with local_cluster(1) as cluster, Client(cluster) as client:
         if with_plugin:
             client.register_plugin(OnePairPerThread())
         return client.submit(mapped_bytes_of_a_buffer, pure=False).result(timeout=120)

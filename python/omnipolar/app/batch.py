@@ -236,7 +236,7 @@ class _dask_client:
     def __init__(self, workers: int, scheduler: str | None) -> None:
         self.workers, self.scheduler = workers, scheduler
         self.client = None
-        self.cluster = contextlib.ExitStack()
+        self.owned = contextlib.ExitStack()  # the LocalCluster, when we start one
 
     def __enter__(self):
         from distributed import Client
@@ -249,13 +249,13 @@ class _dask_client:
                     f"cannot reach the Dask scheduler {self.scheduler}: {error}"
                 ) from None
         else:
-            self.client = Client(self.cluster.enter_context(local_cluster(self.workers)))
+            self.client = Client(self.owned.enter_context(local_cluster(self.workers)))
         return self.client
 
     def __exit__(self, *exc_info: object) -> None:
         if self.client is not None:
             self.client.close()
-        self.cluster.close()
+        self.owned.close()
 
 
 def register(commands: argparse._SubParsersAction) -> None:
