@@ -115,21 +115,24 @@ def batch(folder: Path, address: str, processes: dict[str, list[int]]) -> dict:
     before = {name: cpu_s(pids) for name, pids in processes.items()}
     summary = run_batch(folder, "neighbours", scheduler=address, quiet=True, report=False)
     summary["cpu_s"] = {name: cpu_s(pids) - before[name] for name, pids in processes.items()}
-    timings = [r["timings_ms"] for r in read_pairs(folder / TABLE) if r["status"] == "ok"]
+    rows = read_pairs(folder / TABLE)
+    timings = [r["timings_ms"] for r in rows if r["status"] == "ok"]
     summary["worker_wall_ms"] = statistics.median(t["total"] + t["read"] for t in timings)
     summary["worker_cpu_ms"] = statistics.median(t["cpu"] for t in timings)
-    every = [r["timings_ms"]["cpu"] for r in read_pairs(folder / TABLE)]  # refused pairs too
-    summary["task_cpu_s"] = sum(every) / 1e3
+    summary["task_cpu_s"] = sum(r["timings_ms"]["cpu"] for r in rows) / 1e3  # refused ones too
     summary["load"] = load
     return summary
 
 
 def local_batch(folder: Path, workers: int) -> dict:
     """batch's own LocalCluster (its scheduler in this process), reached by its address."""
+    start = time.perf_counter()
     with local_cluster(workers) as cluster:
-        return batch(
-            folder, cluster.scheduler_address, cluster_processes(cluster.scheduler_address)
-        )
+        started_s = time.perf_counter() - start
+        address = cluster.scheduler_address
+        summary = batch(folder, address, cluster_processes(address))
+    summary["startup_s"] += started_s
+    return summary
 
 
 def noop(payload: bytes) -> bytes:
