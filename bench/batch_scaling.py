@@ -243,8 +243,8 @@ def main() -> None:
 
         plain = serial(folder)
         pairs = plain["pairs"]
-        # The host's speed drifts by up to 40 % within minutes: each round measures every local
-        # configuration back to back, and the scaling is each round's ratio.
+        # The host's speed drifts by tens of per cent within minutes: each round measures every
+        # local configuration back to back, and the scaling is each round's ratio.
         rounds = []
         for _ in range(args.rounds):
             one = {
