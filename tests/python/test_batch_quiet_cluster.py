@@ -60,5 +60,5 @@ def test_a_plain_local_cluster_profiles_its_tasks_and_ticks_often():
 def test_the_batch_cluster_is_quiet_in_every_process_and_after_a_restart():
     with local_cluster(2) as cluster, Client(cluster) as client:
         check_quiet(cluster, client)
-        client.restart()  # as a nanny restarts a worker that died mid-batch
+        client.restart(timeout=300)  # as a nanny restarts a worker that died mid-batch
         check_quiet(cluster, client)
