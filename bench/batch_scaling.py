@@ -245,16 +245,17 @@ def main() -> None:
         pairs = plain["pairs"]
         # The host's speed drifts by tens of per cent within minutes: each round measures every
         # local configuration back to back, and the scaling is each round's ratio.
-        rounds = []
+        rounds, runs = [], {}  # pairs/s of each round; the batches' summaries of the last
         for _ in range(args.rounds):
             one = {
                 "serial loop, 1 core": serial_in_children(folder, WORKER_ENV),
                 "2 serial loops at once, 1 core each": serial_in_children(folder, WORKER_ENV, 2),
             }
             for workers in (1, 2):
-                one[f"LocalCluster, {workers} worker(s)"] = local_batch(folder, workers)
+                name = f"LocalCluster, {workers} worker(s)"
+                runs[name] = local_batch(folder, workers)
+                one[name] = runs[name]["computed"] / runs[name]["compute_s"]
             rounds.append(one)
-        runs = {name: value for name, value in rounds[-1].items() if isinstance(value, dict)}
         external = ExternalCluster(2, Path(tmp))
         with external as address:
             processes = cluster_processes(address)  # the `dask worker`s are the nannies
@@ -264,21 +265,17 @@ def main() -> None:
             result_bytes = statistics.median(len(pickle.dumps(r)) for r in plain["results"])
             overhead["result"] = task_overhead_ms(address, int(result_bytes))
 
-        def rate(value) -> float:
-            return value if isinstance(value, float) else value["computed"] / value["compute_s"]
-
         print(f"\n{pairs} pairs (neighbours, diagonals included), pairs/s in each round:")
         print(f"  {'serial loop (OpenCV pool)':<36} {pairs / plain['wall_s']:6.2f}")
         for name in rounds[0]:
-            cells = " ".join(f"{rate(one[name]):6.2f}" for one in rounds)
+            cells = " ".join(f"{one[name]:6.2f}" for one in rounds)
             print(f"  {name:<36} {cells}")
-        one_local = rate(rounds[-1]["LocalCluster, 1 worker(s)"])
-        print(
-            f"  {'scheduler + 2 dask workers':<36} {rate(runs['scheduler + 2 dask workers']):6.2f}"
-        )
+        separate = runs["scheduler + 2 dask workers"]
+        external_rate = separate["computed"] / separate["compute_s"]
+        print(f"  {'scheduler + 2 dask workers':<36} {external_rate:6.2f}")
 
         def ratios(top: str, bottom: str) -> str:
-            values = [rate(one[top]) / rate(one[bottom]) for one in rounds]
+            values = [one[top] / one[bottom] for one in rounds]
             each = ", ".join(f"{value:.2f}" for value in values)
             return f"{each} (median {statistics.median(values):.2f})"
 
@@ -286,8 +283,11 @@ def main() -> None:
         print(f"  scaling, 2 local workers / 1: {local}x (goal >= 1.8x)")
         ceiling = ratios("2 serial loops at once, 1 core each", "serial loop, 1 core")
         print(f"  the machine's own, 2 plain loops / 1: {ceiling}x")
-        external = rate(runs["scheduler + 2 dask workers"]) / one_local
-        print(f"  scaling, 2 dask workers / 1 local worker of the last round: {external:.2f}x")
+        last_one = rounds[-1]["LocalCluster, 1 worker(s)"]
+        print(
+            f"  scaling, 2 dask workers / 1 local worker of the last round: "
+            f"{external_rate / last_one:.2f}x"
+        )
 
         ok = [r for r in plain["results"] if r["status"] == "ok"]
         stages = {}
